@@ -1,0 +1,94 @@
+"""The paper's linear lateral bicycle model, Eq. (linmodel), as pure functions.
+
+This is the one copy of the lateral dynamics in the project: the engine's plant
+(`cosim.plant`), the MPC's prediction model and the SAC training environment
+all step these matrices.
+
+State x = (e_y [m], e_psi [rad], v_y [m/s], r [rad/s]); input delta [rad];
+known disturbance: road curvature kappa [1/m], entering e_psi' = r - v_x kappa.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+STATE_NAMES = ("e_y", "e_psi", "v_y", "r")
+DELTA_MAX_RAD = 0.4
+DELTA_RATE_MAX_RAD = 0.15  # per step, i.e. 3 rad/s at dt = 0.05 s
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Table 1 of the paper (SI units)."""
+
+    mass_kg: float = 1600.0
+    yaw_inertia_kgm2: float = 2500.0
+    lf_m: float = 1.2
+    lr_m: float = 1.6
+    cf_n_per_rad: float = 80000.0
+    cr_n_per_rad: float = 80000.0
+    vx_mps: float = 15.0
+    dt_s: float = 0.05
+
+    def scaled_stiffness(self, front: float, rear: float | None = None) -> VehicleParams:
+        """Same vehicle with cornering stiffnesses scaled (Case D uses 0.8)."""
+        rear = front if rear is None else rear
+        return replace(self, cf_n_per_rad=self.cf_n_per_rad * front, cr_n_per_rad=self.cr_n_per_rad * rear)
+
+
+@dataclass(frozen=True)
+class DiscreteModel:
+    """x_{k+1} = A x_k + B delta_k + E kappa_k (forward Euler)."""
+
+    A: np.ndarray
+    B: np.ndarray  # shape (4,)
+    E: np.ndarray  # shape (4,)
+
+    def step(self, x: np.ndarray, delta: float, kappa: float = 0.0) -> np.ndarray:
+        """One step of Eq. (linmodel) with the curvature disturbance."""
+        return self.A @ x + self.B * delta + self.E * kappa
+
+
+def continuous_matrices(p: VehicleParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A_c, B_c of the paper and E_c = d(x')/d(kappa) = (0, -v_x, 0, 0)."""
+    m, iz, lf, lr, cf, cr, vx = (
+        p.mass_kg, p.yaw_inertia_kgm2, p.lf_m, p.lr_m, p.cf_n_per_rad, p.cr_n_per_rad, p.vx_mps,
+    )
+    a_c = np.array(
+        [
+            [0.0, vx, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+            [0.0, 0.0, -(2 * cf + 2 * cr) / (m * vx), -vx - (2 * cf * lf - 2 * cr * lr) / (m * vx)],
+            [0.0, 0.0, -(2 * cf * lf - 2 * cr * lr) / (iz * vx), -(2 * cf * lf**2 + 2 * cr * lr**2) / (iz * vx)],
+        ]
+    )
+    b_c = np.array([0.0, 0.0, 2 * cf / m, 2 * cf * lf / iz])
+    e_c = np.array([0.0, -vx, 0.0, 0.0])
+    return a_c, b_c, e_c
+
+
+def discrete_model(p: VehicleParams) -> DiscreteModel:
+    """Forward-Euler discretisation A = I + dt A_c, B = dt B_c, E = dt E_c (Eq. linmodel)."""
+    a_c, b_c, e_c = continuous_matrices(p)
+    return DiscreteModel(A=np.eye(4) + p.dt_s * a_c, B=p.dt_s * b_c, E=p.dt_s * e_c)
+
+
+def steady_state_steer(p: VehicleParams, kappa: float) -> tuple[float, np.ndarray]:
+    """Steering and state that hold a constant-curvature road with e_y = 0.
+
+    Solves the continuous-time equilibrium of the error dynamics with e_y = 0,
+    r = v_x kappa; returns (delta_ss, x_ss) with x_ss = (0, e_psi_ss, v_y_ss, r_ss).
+    Used as the curvature feedforward of the non-predictive controllers.
+    """
+    if kappa == 0.0:
+        return 0.0, np.zeros(4)
+    a_c, b_c, e_c = continuous_matrices(p)
+    # unknowns z = (e_psi, v_y, delta) with e_y = 0 and r = v_x kappa fixed:
+    r_ss = p.vx_mps * kappa
+    cols = np.column_stack([a_c[:, 1], a_c[:, 2], b_c])
+    rhs = -(a_c[:, 3] * r_ss + e_c * kappa)
+    # rows e_y', v_y', r' (e_psi' = r - v_x kappa = 0 holds by construction)
+    z = np.linalg.solve(cols[[0, 2, 3]], rhs[[0, 2, 3]])
+    return float(z[2]), np.array([0.0, z[0], z[1], r_ss])

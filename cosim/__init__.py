@@ -1,0 +1,1 @@
+"""cosim: co-simulation engine for connectivity-aware lateral control."""

@@ -1,0 +1,66 @@
+"""`cosim` command line: run, reproduce, train, ablate."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from cosim.errors import CosimError
+
+
+def parse_seeds(text: str) -> list[int]:
+    """'0-4' -> [0..4]; '0,2,3' -> [0, 2, 3]."""
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            if "-" in part:
+                lo, hi = part.split("-")
+                seeds.extend(range(int(lo), int(hi) + 1))
+            else:
+                seeds.append(int(part))
+    except ValueError:
+        raise CosimError(f"--seeds: expected a list like '0-4' or '0,2,3', got {text!r}") from None
+    if not seeds or min(seeds) < 0:
+        raise CosimError(f"--seeds: expected non-negative integers, got {text!r}")
+    return seeds
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from controllers.sac.train import TrainConfig, train_seeds
+
+    config = TrainConfig(total_timesteps=args.steps)
+    weights_dir = Path(args.weights_dir) if args.weights_dir else None
+    train_seeds(parse_seeds(args.seeds), Path(args.out), config, workers=args.workers, weights_dir=weights_dir,
+                command="cosim " + " ".join(sys.argv[1:]))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="cosim", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    train = sub.add_parser("train", help="train SAC policies (the paper's setup), resumable")
+    train.add_argument("--seeds", default="0-4")
+    train.add_argument("--steps", type=int, default=150_000, help="total environment steps per seed")
+    train.add_argument("--workers", type=int, default=2, help="seeds trained in parallel (one core each)")
+    train.add_argument("--out", default="runs/train", help="checkpoints, monitor.csv, progress.log")
+    train.add_argument("--weights-dir", default=None, help="where actors + provenance go (default: package weights)")
+    train.set_defaults(func=_cmd_train)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except CosimError as exc:
+        print(f"cosim: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
