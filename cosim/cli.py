@@ -37,9 +37,42 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from cosim.episode import run_episode
+    from cosim.runs import default_run_dir, metrics_table, write_run
+    from cosim.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario, args.set)
+    out = Path(args.out) if args.out else default_run_dir(scenario)
+    results = []
+    specs = scenario.episodes()
+    for spec in progress(specs, desc=scenario.name, disable=len(specs) < 4):
+        results.append(run_episode(scenario, spec))
+    doc = write_run(scenario, results, out)
+    print(metrics_table(doc["episodes"]))
+    print(f"run folder: {out}")
+    failed = [r.error for r in results if r.error]
+    if failed:
+        raise CosimError(f"{failed[0]} (partial trace kept in {out})")
+    return 0
+
+
+def progress(items, desc: str, disable: bool = False):
+    from tqdm import tqdm
+
+    return tqdm(items, desc=desc, disable=disable, file=sys.stderr, leave=False)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cosim", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="run a scenario and write its run folder")
+    run.add_argument("scenario", help="scenario YAML file")
+    run.add_argument("--out", default=None, help="run folder (default runs/<scenario>-<hash>)")
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a scenario field, e.g. --set controller.kind=mpc (repeatable)")
+    run.set_defaults(func=_cmd_run)
 
     train = sub.add_parser("train", help="train SAC policies (the paper's setup), resumable")
     train.add_argument("--seeds", default="0-4")

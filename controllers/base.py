@@ -1,0 +1,46 @@
+"""The controller interface: every controller has `reset()` and `act(obs) -> (delta, info)`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What a controller sees at step k.
+
+    Attributes
+    ----------
+    x : state (e_y [m], e_psi [rad], v_y [m/s], r [rad/s]) at step k.
+    delta_prev_rad : the command applied at step k-1 (0 at the first step).
+    kappa_preview : road curvature [1/m] at steps k, k+1, ... (at least one entry).
+    authority : the scheduler's lambda at step k (used by the hybrid; others ignore it).
+    mu_estimate : friction ahead reported over V2X, or None (used by the V2X-adapted MPC).
+    """
+
+    x: np.ndarray
+    delta_prev_rad: float = 0.0
+    kappa_preview: np.ndarray = field(default_factory=lambda: np.zeros(1))
+    authority: float = 0.0
+    mu_estimate: float | None = None
+
+
+Info = dict[str, Any]
+
+
+class Controller(Protocol):
+    """A lateral controller; `info` carries its internals for the trace (floats/bools)."""
+
+    name: str
+
+    def reset(self) -> None: ...
+
+    def act(self, obs: Observation) -> tuple[float, Info]: ...
+
+
+def saturate(delta: float, limit: float) -> float:
+    """sat_{delta_max}(u) = max(-delta_max, min(u, delta_max)) of Eq. (hybridcmd)."""
+    return limit if delta > limit else -limit if delta < -limit else delta

@@ -1,0 +1,197 @@
+"""The paper's constrained linear MPC (MPC section), condensed, with an exact fast path.
+
+Eq. (mpccost): min_U sum_{i<N} x_i'Q x_i + R d_i^2 + R_d (d_i - d_{i-1})^2 + x_N'Q_f x_N
+subject to X = Phi x0 + Gamma U + Gamma_k K, |d_i| <= 0.4, |d_i - d_{i-1}| <= 0.15,
+d_{-1} = the previous command. K is the curvature preview over the horizon, a known
+disturbance (zero on straight roads). On a curve the states and inputs are weighed
+as deviations from the steady cornering solution (x_ss(kappa_i), d_ss(kappa_i)),
+which is linear in kappa, so a constant curve leaves no standing error; with
+K = 0 the cost is exactly Eq. (mpccost).
+
+The QP is set up once in OSQP; each step updates only q, l and u. Fast path: the
+unconstrained minimiser U* = G [x0; K; d_{-1}] is the QP's optimum whenever it
+satisfies every constraint (the QP is strictly convex), so OSQP runs only when a
+constraint would be active.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+from dataclasses import dataclass, field
+
+import numpy as np
+import osqp
+from scipy import sparse
+
+from controllers.base import Info, Observation
+from controllers.vehicle import (
+    DELTA_MAX_RAD,
+    DELTA_RATE_MAX_RAD,
+    DiscreteModel,
+    VehicleParams,
+    discrete_model,
+    steady_state_steer,
+)
+
+
+@dataclass(frozen=True)
+class MpcWeights:
+    horizon: int = 15
+    q_diag: tuple[float, float, float, float] = (14.0, 5.0, 1.0, 2.0)
+    qf_diag: tuple[float, float, float, float] = (14.0, 5.0, 1.0, 2.0)
+    r: float = 0.06
+    r_d: float = 1.5
+    delta_max_rad: float = DELTA_MAX_RAD
+    delta_rate_max_rad: float = DELTA_RATE_MAX_RAD
+
+
+@dataclass(frozen=True)
+class OsqpSettings:
+    """Tight tolerances plus polishing so OSQP returns the exact active-set solution."""
+
+    eps_abs: float = 1e-9
+    eps_rel: float = 1e-9
+    polishing: bool = True
+    check_termination: int = 5
+    max_iter: int = 20000
+    extra: dict = field(default_factory=dict)
+
+    def as_kwargs(self) -> dict:
+        kw = dict(eps_abs=self.eps_abs, eps_rel=self.eps_rel, polishing=self.polishing,
+                  check_termination=self.check_termination, max_iter=self.max_iter)
+        kw.update(self.extra)
+        return kw
+
+
+@dataclass(frozen=True)
+class CondensedQp:
+    """H = 2(Gamma'Qb Gamma + R I + R_d D'D); q = F @ [x0; K; d_prev]; constraints C U in [lo, hi] + Lb d_prev."""
+
+    hessian: np.ndarray  # (N, N)
+    linear: np.ndarray  # (N, 4 + N + 1): q = linear @ z, z = [x0; K; d_prev]
+    constraint: np.ndarray  # (2N, N): [I; D]
+    bound: np.ndarray  # (2N,) symmetric bounds before the d_prev shift
+    bound_shift: np.ndarray  # (2N,) times d_prev: the first rate row is d_0 - d_prev
+    gain: np.ndarray  # (N, 4 + N + 1): unconstrained U* = gain @ z
+    constraint_gain: np.ndarray  # (2N, 4 + N + 1): C U* - bound_shift d_prev
+
+
+def condense(model: DiscreteModel, w: MpcWeights, x_ss_unit: np.ndarray | None = None,
+             delta_ss_unit: float = 0.0) -> CondensedQp:
+    """Build the condensed QP of Eq. (mpccost) with Phi, Gamma of Eq. (phi-gamma).
+
+    `x_ss_unit`, `delta_ss_unit`: the steady cornering state and steer per unit curvature
+    (`steady_state_steer(params, 1.0)`), the reference the curvature preview shifts the cost to.
+    """
+    n = w.horizon
+    x_ss_unit = np.zeros(4) if x_ss_unit is None else np.asarray(x_ss_unit, dtype=float)
+    a, b, e = model.A, model.B.reshape(4, 1), model.E.reshape(4, 1)
+    powers = [np.eye(4)]
+    for _ in range(n):
+        powers.append(a @ powers[-1])
+    phi = np.vstack(powers[1:])
+    gamma = np.zeros((4 * n, n))
+    gamma_k = np.zeros((4 * n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            gamma[4 * i : 4 * i + 4, j : j + 1] = powers[i - j] @ b
+            gamma_k[4 * i : 4 * i + 4, j : j + 1] = powers[i - j] @ e
+    # x_1..x_{N-1} weighted by Q, x_N by Q_f (x_0's term is a constant)
+    qbar = np.diag(np.concatenate([np.tile(w.q_diag, n - 1), w.qf_diag]))
+    diff = np.eye(n) - np.eye(n, k=-1)  # (D U)_i = d_i - d_{i-1}, with d_{-1} entering via e_0
+    e0 = np.zeros(n)
+    e0[0] = 1.0
+    hessian = 2.0 * (gamma.T @ qbar @ gamma + w.r * np.eye(n) + w.r_d * diff.T @ diff)
+    hessian = 0.5 * (hessian + hessian.T)
+    # references: x_{i+1} against x_ss(kappa_{min(i+1, N-1)}), d_i against d_ss(kappa_i)
+    x_ref = np.zeros((4 * n, n))
+    for i in range(n):
+        x_ref[4 * i : 4 * i + 4, min(i + 1, n - 1)] = x_ss_unit
+    k_block = gamma.T @ qbar @ (gamma_k - x_ref) - w.r * delta_ss_unit * np.eye(n)
+    linear = 2.0 * np.hstack([gamma.T @ qbar @ phi, k_block, (-w.r_d * diff.T @ e0)[:, None]])
+    constraint = np.vstack([np.eye(n), diff])
+    bound = np.concatenate([np.full(n, w.delta_max_rad), np.full(n, w.delta_rate_max_rad)])
+    bound_shift = np.concatenate([np.zeros(n), e0])
+    gain = -np.linalg.solve(hessian, linear)
+    constraint_gain = constraint @ gain
+    constraint_gain[:, -1] -= bound_shift
+    return CondensedQp(hessian, linear, constraint, bound, bound_shift, gain, constraint_gain)
+
+
+class MpcController:
+    """Condensed linear MPC; `solver='fast'` (exact fast path, OSQP when a constraint binds) or 'osqp'."""
+
+    name = "mpc"
+
+    def __init__(
+        self,
+        params: VehicleParams,
+        weights: MpcWeights = MpcWeights(),
+        solver: str = "fast",
+        osqp_settings: OsqpSettings | None = OsqpSettings(),
+    ) -> None:
+        if solver not in ("fast", "osqp"):
+            raise ValueError(f"solver must be 'fast' or 'osqp', got {solver!r}")
+        self.weights, self.solver = weights, solver
+        delta_ss_unit, x_ss_unit = steady_state_steer(params, 1.0)
+        self.qp = condense(discrete_model(params), weights, x_ss_unit, delta_ss_unit)
+        n = weights.horizon
+        self._z = np.zeros(4 + n + 1)
+        self._osqp = osqp.OSQP()
+        settings = {} if osqp_settings is None else osqp_settings.as_kwargs()
+        with contextlib.redirect_stdout(io.StringIO()):
+            self._osqp.setup(
+                P=sparse.triu(sparse.csc_matrix(self.qp.hessian), format="csc"),
+                q=np.zeros(n),
+                A=sparse.csc_matrix(self.qp.constraint),
+                l=-self.qp.bound,
+                u=self.qp.bound,
+                verbose=False,
+                **settings,
+            )
+        self.osqp_solves = 0
+        self.osqp_failures = 0
+
+    def reset(self) -> None:
+        self.osqp_solves = 0
+        self.osqp_failures = 0
+
+    def _stack(self, obs: Observation) -> np.ndarray:
+        n = self.weights.horizon
+        z = self._z
+        z[:4] = obs.x
+        k = obs.kappa_preview
+        if len(k) >= n:
+            z[4 : 4 + n] = k[:n]
+        else:  # hold the last known curvature beyond the preview
+            z[4 : 4 + len(k)] = k
+            z[4 + len(k) : 4 + n] = k[-1]
+        z[-1] = obs.delta_prev_rad
+        return z
+
+    def solve(self, obs: Observation) -> tuple[np.ndarray, bool]:
+        """The optimal input sequence U and whether OSQP was needed (a constraint binds)."""
+        z = self._stack(obs)
+        qp = self.qp
+        if self.solver == "fast":
+            u_star = qp.gain @ z
+            if np.all(np.abs(qp.constraint_gain @ z) <= qp.bound):
+                return u_star, False
+        shift = qp.bound_shift * z[-1]
+        self._osqp.update(q=qp.linear @ z, l=shift - qp.bound, u=shift + qp.bound)
+        with contextlib.redirect_stdout(io.StringIO()):
+            res = self._osqp.solve(raise_error=False)
+        self.osqp_solves += 1
+        if res.info.status_val not in (1, 2):  # solved / solved inaccurate
+            self.osqp_failures += 1
+            # never apply an uncertified action silently: fall back to holding within the rate limit
+            fallback = np.full(self.weights.horizon, np.clip(z[-1], -self.weights.delta_max_rad,
+                                                             self.weights.delta_max_rad))
+            return fallback, True
+        return np.asarray(res.x), True
+
+    def act(self, obs: Observation) -> tuple[float, Info]:
+        u, active = self.solve(obs)
+        delta = float(u[0])
+        return delta, {"delta_mpc": delta, "qp_active": active}

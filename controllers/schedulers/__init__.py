@@ -1,0 +1,1 @@
+"""Schedulers of the hybrid's blending coefficient lambda."""

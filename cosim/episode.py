@@ -1,0 +1,92 @@
+"""One episode of a scenario: the step loop of DESIGN.md, recorded into a trace."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from controllers.base import Observation
+from controllers.schedulers.base import SchedulerInputs
+from cosim import registry
+from cosim.metrics import episode_metrics
+from cosim.plant import Plant
+from cosim.scenario import EpisodeSpec, Scenario, episode_rng
+
+STATE_COLUMNS = ("e_y", "e_psi", "v_y", "r")
+
+
+@dataclass
+class EpisodeResult:
+    """Trace rows k = 0..T (row T holds x_T; its command columns are NaN) and the paper's metrics."""
+
+    spec: EpisodeSpec
+    trace: dict[str, np.ndarray]
+    metrics: dict[str, Any]
+    error: str | None = None
+
+
+class TraceRecorder:
+    """Column-wise trace; info keys may appear at any step (missing entries are NaN)."""
+
+    def __init__(self, steps: int) -> None:
+        self.steps = steps
+        self.columns: dict[str, np.ndarray] = {}
+        self.rows = 0
+
+    def record(self, k: int, values: dict[str, float]) -> None:
+        for key, value in values.items():
+            col = self.columns.get(key)
+            if col is None:
+                col = self.columns[key] = np.full(self.steps + 1, np.nan)
+            col[k] = value
+        self.rows = max(self.rows, k + 1)
+
+    def result(self) -> dict[str, np.ndarray]:
+        return {key: col[: self.rows] for key, col in self.columns.items()}
+
+
+def run_episode(scenario: Scenario, spec: EpisodeSpec) -> EpisodeResult:
+    """Run one episode; a CosimError mid-run is kept in `error` with the partial trace."""
+    from cosim.errors import CosimError
+
+    steps = scenario.n_steps
+    controller = registry.build_controller(scenario)
+    scheduler = registry.build_scheduler(scenario)
+    road = registry.build_road(scenario, spec)
+    plant = Plant(scenario.params(), scenario.plant, episode_rng(spec))
+    n_preview = registry.preview_steps(scenario)
+    rec = TraceRecorder(steps)
+    controller.reset()
+    scheduler.reset()
+    x = np.array(spec.x0, dtype=float)
+    delta_prev = 0.0
+    error = None
+    k = 0
+    try:
+        road.start()
+        for k in range(steps):
+            sample = road.advance(k)
+            lam = scheduler.update(SchedulerInputs(t_s=sample.t_s, x=x, delta_prev_rad=delta_prev,
+                                                   mu_true=sample.mu_true))
+            preview = road.preview(sample.s_m, n_preview)
+            delta, info = controller.act(Observation(x=x, delta_prev_rad=delta_prev, kappa_preview=preview,
+                                                     authority=lam))
+            rec.record(k, {"t": sample.t_s, "s": sample.s_m, **dict(zip(STATE_COLUMNS, x, strict=True)),
+                           "delta": delta, **info, "lambda": lam, "kappa": sample.kappa,
+                           "mu_true": sample.mu_true, **sample.extra})
+            x = plant.step(x, delta, sample.kappa, sample.mu_true)
+            road.write_back(x)
+            delta_prev = delta
+        k = steps
+    except CosimError as exc:
+        error = str(exc)
+    finally:
+        road.close()
+    rec.record(k, {"t": k * scenario.dt_s, **dict(zip(STATE_COLUMNS, x, strict=True))})
+    trace = rec.result()
+    e_y = trace["e_y"][1:]
+    delta = trace["delta"][:-1] if "delta" in trace else np.zeros(0)
+    metrics = episode_metrics(e_y, delta) if len(e_y) else {}
+    return EpisodeResult(spec, trace, metrics, error)

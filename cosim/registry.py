@@ -1,0 +1,84 @@
+"""The scenario's `kind` strings resolved through plain mappings (controller, scheduler, road)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from controllers.base import Controller
+from controllers.hybrid import HybridController
+from controllers.mpc import MpcController, MpcWeights, OsqpSettings
+from controllers.pid import PidController, PidGains
+from controllers.schedulers.base import FixedScheduler, Scheduler
+from cosim.errors import CosimError
+from cosim.road import Road, StraightRoad
+
+
+def build_pid(scenario) -> Controller:
+    c = scenario.controller.pid
+    return PidController(scenario.params(), PidGains(kp=c.kp, ki=c.ki, kd=c.kd))
+
+
+def build_mpc(scenario) -> Controller:
+    c = scenario.controller.mpc
+    weights = MpcWeights(
+        horizon=c.horizon, q_diag=c.q_diag, qf_diag=c.qf_diag, r=c.r, r_d=c.r_d,
+        delta_max_rad=c.delta_max_rad, delta_rate_max_rad=c.delta_rate_max_rad,
+    )
+    settings = OsqpSettings() if c.osqp == "tight" else None
+    return MpcController(scenario.params(), weights, solver=c.solver, osqp_settings=settings)
+
+
+def build_sac(scenario) -> Controller:
+    from controllers.errors import ControllerError
+    from controllers.sac.inference import SacActor
+    from controllers.sac.policy import SacController
+
+    c = scenario.controller.sac
+    try:
+        actor = SacActor.for_seed(c.seed, c.weights_dir)
+    except ControllerError as exc:
+        raise CosimError(f"controller.sac.seed={c.seed}: {exc}") from None
+    return SacController(actor, scenario.params())
+
+
+def build_hybrid(scenario) -> Controller:
+    return HybridController(build_mpc(scenario), build_sac(scenario))
+
+
+CONTROLLERS: dict[str, Callable[..., Controller]] = {
+    "pid": build_pid,
+    "mpc": build_mpc,
+    "sac": build_sac,
+    "hybrid": build_hybrid,
+}
+
+
+def build_controller(scenario) -> Controller:
+    return CONTROLLERS[scenario.controller.kind](scenario)
+
+
+def preview_steps(scenario) -> int:
+    """How many curvature samples ahead the controller uses (the MPC horizon, else 1)."""
+    return scenario.controller.mpc.horizon if scenario.controller.kind in ("mpc", "hybrid") else 1
+
+
+SCHEDULERS: dict[str, Callable[..., Scheduler]] = {
+    "fixed": lambda scenario: FixedScheduler(scenario.scheduler.lambda_nom),
+}
+
+
+def build_scheduler(scenario) -> Scheduler:
+    return SCHEDULERS[scenario.scheduler.kind](scenario)
+
+
+def _straight(scenario, spec) -> Road:
+    return StraightRoad(scenario.road.mu, scenario.vehicle.vx_mps, scenario.dt_s)
+
+
+ROADS: dict[str, Callable[..., Road]] = {
+    "straight": _straight,
+}
+
+
+def build_road(scenario, spec) -> Road:
+    return ROADS[scenario.road.kind](scenario, spec)

@@ -1,0 +1,61 @@
+"""Roads: where the ego is, the curvature ahead and the true friction under it.
+
+A road is stepped once per control step, before the controller acts. `straight`
+is the paper's analytic road; `sumo` (cosim.sumo) puts SUMO in the loop. Both
+answer the same questions, so the episode loop has no special case for either.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RoadSample:
+    """The road at the ego after this step's advance."""
+
+    t_s: float
+    s_m: float
+    kappa: float
+    mu_true: float
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class Road(Protocol):
+    def start(self) -> None: ...
+
+    def advance(self, k: int) -> RoadSample: ...
+
+    def preview(self, s_m: float, n: int) -> np.ndarray:
+        """Curvature at the ego's positions over the next n steps (s_m, s_m + v dt, ...)."""
+        ...
+
+    def write_back(self, x: np.ndarray) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class StraightRoad:
+    """kappa = 0 everywhere, constant friction; s advances at v_x."""
+
+    def __init__(self, mu: float, speed_mps: float, dt_s: float) -> None:
+        self.mu, self.speed_mps, self.dt_s = mu, speed_mps, dt_s
+
+    def start(self) -> None:
+        pass
+
+    def advance(self, k: int) -> RoadSample:
+        t = k * self.dt_s
+        return RoadSample(t_s=t, s_m=self.speed_mps * t, kappa=0.0, mu_true=self.mu)
+
+    def preview(self, s_m: float, n: int) -> np.ndarray:
+        return np.zeros(n)
+
+    def write_back(self, x: np.ndarray) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
