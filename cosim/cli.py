@@ -57,6 +57,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from cosim.reproduce import ReproduceOptions, reproduce
+
+    opts = ReproduceOptions(seeds=tuple(parse_seeds(args.seeds)), workers=args.workers,
+                            weights_dir=Path(args.weights_dir) if args.weights_dir else None)
+    if args.quick:
+        opts = replace(opts, lambdas=(1.0, 12.0), case_c_repeats=2)
+    out = Path(args.out)
+    reproduce(out, opts)
+    print((out / "report.md").read_text())
+    print(f"report: {out / 'report.md'}")
+    return 0
+
+
 def progress(items, desc: str, disable: bool = False):
     from tqdm import tqdm
 
@@ -73,6 +89,14 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override a scenario field, e.g. --set controller.kind=mpc (repeatable)")
     run.set_defaults(func=_cmd_run)
+
+    rep = sub.add_parser("reproduce", help="the paper's Tables 2-5 and Fig. 1 as degenerate scenarios")
+    rep.add_argument("--out", default="runs/reproduce")
+    rep.add_argument("--seeds", default="0-4", help="SAC seeds")
+    rep.add_argument("--workers", type=int, default=2)
+    rep.add_argument("--quick", action="store_true", help="reduced: lambda in {1, 12}, 2 noise seeds in Case C")
+    rep.add_argument("--weights-dir", default=None, help="SAC actors to use (default: the committed ones)")
+    rep.set_defaults(func=_cmd_reproduce)
 
     train = sub.add_parser("train", help="train SAC policies (the paper's setup), resumable")
     train.add_argument("--seeds", default="0-4")

@@ -21,8 +21,9 @@ class SacActor:
         # float64 copies: one matvec per layer, no dtype conversions in the hot path
         self._w = [np.ascontiguousarray(arrays[f"w{i}"], dtype=np.float64) for i in range(3)]
         self._b = [np.asarray(arrays[f"b{i}"], dtype=np.float64) for i in range(3)]
-        self.low = float(arrays["action_low"][0])
-        self.high = float(arrays["action_high"][0])
+        # the bounds are stored as float32 (-0.4 -> -0.4000000059...): take the value they stand for
+        self.low = float(np.format_float_positional(np.float32(arrays["action_low"][0])))
+        self.high = float(np.format_float_positional(np.float32(arrays["action_high"][0])))
 
     @classmethod
     def from_file(cls, path: Path) -> SacActor:
