@@ -61,15 +61,17 @@ def main(repeats: int = 5) -> None:
             all_t = np.concatenate(times)
             trajs = np.array(trajs)
             ref = trajs if ref is None else ref
-            rows.append((set_name, name, np.median(all_t), np.percentile(all_t, 99), float(np.max(np.abs(trajs - ref)))))
+            dev = float(np.max(np.abs(trajs - ref)))
+            rows.append((set_name, name, np.median(all_t), np.percentile(all_t, 99), dev))
     print(f"{'episodes':<20} {'variant':<28} {'median us':>10} {'p99 us':>8} {'max |dx| vs fast':>17}")
     for set_name, name, med, p99, dev in rows:
         print(f"{set_name:<20} {name:<28} {med:10.1f} {p99:8.1f} {dev:17.2e}")
     by = {(r[0], r[1]): r[2] for r in rows}
     for set_name in sets:
-        print(f"{set_name}: fast path {by[(set_name, 'OSQP every step (tight)')] / by[(set_name, 'fast path')]:.1f}x "
-              f"faster than tight OSQP, {by[(set_name, 'OSQP every step (defaults)')] / by[(set_name, 'fast path')]:.1f}x "
-              "faster than OSQP defaults (median)")
+        fast = by[(set_name, "fast path")]
+        tight, defaults = by[(set_name, "OSQP every step (tight)")], by[(set_name, "OSQP every step (defaults)")]
+        print(f"{set_name}: fast path {tight / fast:.1f}x faster than tight OSQP, {defaults / fast:.1f}x faster than "
+              "OSQP defaults (median)")
 
 
 if __name__ == "__main__":

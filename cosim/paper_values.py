@@ -6,7 +6,8 @@ Values are (mean, std) where the paper gives a spread, else (value, None).
 from __future__ import annotations
 
 TABLE2 = {  # nominal task: RMSE, max|e_y|, mean|delta|, e_y(T) (order of magnitude)
-    "pid": {"rmse_ey": (0.0319, None), "max_abs_ey": (0.250, None), "mean_abs_delta": (0.00279, None), "final_ey": 1e-14},
+    "pid": {"rmse_ey": (0.0319, None), "max_abs_ey": (0.250, None), "mean_abs_delta": (0.00279, None),
+            "final_ey": 1e-14},
     "mpc": {"rmse_ey": (0.0283, None), "max_abs_ey": (0.2375, None), "mean_abs_delta": (0.00155, None),
             "final_ey": 1e-37},
     "sac": {"rmse_ey": (0.0167, 0.0006), "max_abs_ey": (0.2375, None), "mean_abs_delta": (0.00302, 0.0002),

@@ -126,8 +126,8 @@ def _ref(value, digits: int = 4) -> str:
 def report_markdown(res: dict[str, Any], opts: ReproduceOptions) -> str:
     lines = ["# The paper's tables reproduced by `cosim reproduce`", "",
              f"SAC seeds {list(opts.seeds)}; each cell: ours (paper). SAC/Hybrid: mean ± std over seeds.", ""]
-    lines += ["## Table 2 — nominal task", "", "| controller | RMSE(e_y) [m] | max|e_y| [m] | mean|δ| [rad] | e_y(T) [m] |",
-              "|---|---|---|---|---|"]
+    lines += ["## Table 2 — nominal task", "",
+              "| controller | RMSE(e_y) [m] | max|e_y| [m] | mean|δ| [rad] | e_y(T) [m] |", "|---|---|---|---|---|"]
     for kind in CONTROLLERS:
         ours, ref = res["table2"][kind], paper.TABLE2[kind]
         lines.append(

@@ -36,7 +36,7 @@ def test_terminates_beyond_two_metres_and_truncates_at_400():
     _, _, terminated, _, info = env.step(np.array([0.0]))
     assert terminated and abs(info["state"][0]) > 2.0
     env.reset(seed=0, options={"x0": [0.0, 0.0, 0.0, 0.0]})
-    for k in range(400):
+    for _ in range(400):
         _, _, terminated, truncated, _ = env.step(np.array([0.0]))
     assert truncated and not terminated
 
