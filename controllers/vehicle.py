@@ -48,7 +48,10 @@ class DiscreteModel:
 
     def step(self, x: np.ndarray, delta: float, kappa: float = 0.0) -> np.ndarray:
         """One step of Eq. (linmodel) with the curvature disturbance."""
-        return self.A @ x + self.B * delta + self.E * kappa
+        x_next = self.A @ x + self.B * delta
+        if kappa:
+            x_next += self.E * kappa
+        return x_next
 
 
 def continuous_matrices(p: VehicleParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

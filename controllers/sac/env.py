@@ -30,7 +30,7 @@ def reward(x_next: np.ndarray, delta: float, delta_prev: float) -> float:
     leads to (x_{k+1}), which is what an agent can influence.
     """
     e_y, e_psi = float(x_next[0]), float(x_next[1])
-    return -2.0 * e_y**2 - 1.0 * e_psi**2 - 0.05 * delta**2 - 0.1 * (delta - delta_prev) ** 2
+    return -2.0 * e_y * e_y - 1.0 * e_psi * e_psi - 0.05 * delta**2 - 0.1 * (delta - delta_prev) ** 2
 
 
 class LateralBicycleEnv(gym.Env):
@@ -58,12 +58,12 @@ class LateralBicycleEnv(gym.Env):
         return self._x.astype(np.float32), {"state": self._x.copy()}
 
     def step(self, action):
-        delta = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -DELTA_MAX_RAD, DELTA_MAX_RAD))
-        self._x = self._model.step(self._x, delta)
-        r = reward(self._x, delta, self._delta_prev)
+        a = float(action[0]) if isinstance(action, np.ndarray) else float(np.asarray(action).reshape(-1)[0])
+        delta = DELTA_MAX_RAD if a > DELTA_MAX_RAD else -DELTA_MAX_RAD if a < -DELTA_MAX_RAD else a
+        x = self._x = self._model.step(self._x, delta)  # a new array each step: safe to hand out in info
+        r = reward(x, delta, self._delta_prev)
         self._delta_prev = delta
-        terminated = bool(abs(self._x[0]) > TERMINATE_EY_M)
-        return self._x.astype(np.float32), r, terminated, False, {"state": self._x.copy()}
+        return x.astype(np.float32), r, bool(abs(x[0]) > TERMINATE_EY_M), False, {"state": x}
 
 
 def register_env() -> None:
