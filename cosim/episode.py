@@ -61,7 +61,7 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec) -> EpisodeResult:
     controller.reset()
     scheduler.reset()
     x = np.array(spec.x0, dtype=float)
-    delta_prev = 0.0
+    delta_prev = kappa_prev = 0.0
     error = None
     k = 0
     try:
@@ -69,16 +69,16 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec) -> EpisodeResult:
         for k in range(steps):
             sample = road.advance(k)
             lam = scheduler.update(SchedulerInputs(t_s=sample.t_s, x=x, delta_prev_rad=delta_prev,
-                                                   mu_true=sample.mu_true))
+                                                   kappa_prev=kappa_prev, mu_true=sample.mu_true))
             preview = road.preview(sample.s_m, n_preview)
             delta, info = controller.act(Observation(x=x, delta_prev_rad=delta_prev, kappa_preview=preview,
                                                      authority=lam))
             rec.record(k, {"t": sample.t_s, "s": sample.s_m, **dict(zip(STATE_COLUMNS, x, strict=True)),
                            "delta": delta, **info, "lambda": lam, "kappa": sample.kappa,
-                           "mu_true": sample.mu_true, **sample.extra})
+                           "mu_true": sample.mu_true, **sample.extra, **scheduler.last_gains})
             x = plant.step(x, delta, sample.kappa, sample.mu_true)
             road.write_back(x)
-            delta_prev = delta
+            delta_prev, kappa_prev = delta, sample.kappa
         k = steps
     except CosimError as exc:
         error = str(exc)

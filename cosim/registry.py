@@ -8,7 +8,9 @@ from controllers.base import Controller
 from controllers.hybrid import HybridController
 from controllers.mpc import MpcController, MpcWeights, OsqpSettings
 from controllers.pid import PidController, PidGains
-from controllers.schedulers.base import FixedScheduler, Scheduler
+from controllers.schedulers.base import Scheduler
+from controllers.schedulers.variants import build_scheduler as build_variant
+from controllers.vehicle import discrete_model
 from cosim.errors import CosimError
 from cosim.road import Road, StraightRoad
 
@@ -62,13 +64,9 @@ def preview_steps(scenario) -> int:
     return scenario.controller.mpc.horizon if scenario.controller.kind in ("mpc", "hybrid") else 1
 
 
-SCHEDULERS: dict[str, Callable[..., Scheduler]] = {
-    "fixed": lambda scenario: FixedScheduler(scenario.scheduler.lambda_nom),
-}
-
-
 def build_scheduler(scenario) -> Scheduler:
-    return SCHEDULERS[scenario.scheduler.kind](scenario)
+    """The scheduler variant of `scheduler.kind` (controllers.schedulers.variants.VARIANTS)."""
+    return build_variant(scenario.scheduler, discrete_model(scenario.params()), scenario.dt_s)
 
 
 def _straight(scenario, spec) -> Road:

@@ -18,6 +18,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from controllers.pid import PidGains
+from controllers.schedulers.variants import SchedulerConfig
 from controllers.vehicle import DELTA_MAX_RAD, DELTA_RATE_MAX_RAD, VehicleParams
 from cosim.errors import CosimError
 
@@ -116,11 +117,6 @@ class ControllerConfig(Strict):
         if kind not in CONTROLLERS:
             raise ValueError(f"expected one of {sorted(CONTROLLERS)}, got {kind!r}")
         return kind
-
-
-class SchedulerConfig(Strict):
-    kind: Literal["fixed"] = "fixed"
-    lambda_nom: NonNegative = 12.0
 
 
 class OutputsConfig(Strict):
@@ -250,7 +246,9 @@ def describe_error(exc: ValidationError) -> str:
     msg = err["msg"]
     if err["type"] == "extra_forbidden":
         msg = "unknown key"
-    elif "input" in err and err["type"] not in ("missing",) and not isinstance(err["input"], dict):
+    elif err["type"] == "value_error":
+        msg = msg.removeprefix("Value error, ")
+    elif "input" in err and err["type"] != "missing" and not isinstance(err["input"], dict):
         msg = f"{msg} (got {err['input']!r})"
     more = f" (+{len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
     return f"field {loc or '<root>'}: {msg}{more}"

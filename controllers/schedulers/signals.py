@@ -1,0 +1,82 @@
+"""Authority gains g in [0, 1] from each signal; every one is monotone and 1 when it knows nothing."""
+
+from __future__ import annotations
+
+import math
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from controllers.schedulers.base import FrictionAhead, WeatherNow
+
+
+class _Params(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def ramp_down(value: float, full: float, zero: float) -> float:
+    """1 for value <= full, 0 for value >= zero, smoothstep in between (C1, monotone non-increasing)."""
+    if value <= full:
+        return 1.0
+    if value >= zero:
+        return 0.0
+    u = (value - full) / (zero - full)
+    return 1.0 - u * u * (3.0 - 2.0 * u)
+
+
+class StateSignal(_Params):
+    """|e_y| / 0.4 m and |e_psi| / 0.10 rad against the SAC training box (the paper's SAC section)."""
+
+    ey_box_m: float = Field(0.4, gt=0)
+    epsi_box_rad: float = Field(0.10, gt=0)
+    ratio_full: float = Field(0.65, ge=0)  # below this box ratio the learned policy keeps full authority
+    ratio_zero: float = Field(1.0, gt=0)  # at the box edge authority goes to the MPC
+
+    @model_validator(mode="after")
+    def _ordered(self) -> StateSignal:
+        if self.ratio_zero <= self.ratio_full:
+            raise ValueError("ratio_zero must be greater than ratio_full")
+        return self
+
+    def gain(self, e_y: float, e_psi: float) -> float:
+        ratio = max(abs(e_y) / self.ey_box_m, abs(e_psi) / self.epsi_box_rad)
+        return ramp_down(ratio, self.ratio_full, self.ratio_zero)
+
+
+SURFACE_GAIN = {"dry": 1.0, "damp": 1.0, "wet": 0.5, "flooded": 0.1, "snow": 0.1, "ice": 0.0}
+
+
+class FrictionSignal(_Params):
+    """Friction ahead: full authority above mu_ok, none below mu_bad, weighted by confidence and freshness."""
+
+    mu_ok: float = Field(0.7, ge=0, le=1.2)
+    mu_bad: float = Field(0.3, ge=0, le=1.2)
+    max_age_s: float = Field(2.0, gt=0)  # older reports are stale: g = 1
+    weather_max_age_s: float = Field(30.0, gt=0)
+    surface_gain: dict[str, float] = Field(default_factory=lambda: dict(SURFACE_GAIN))
+
+    @model_validator(mode="after")
+    def _ordered(self) -> FrictionSignal:
+        if self.mu_bad >= self.mu_ok:
+            raise ValueError("mu_bad must be below mu_ok")
+        if any(not 0.0 <= g <= 1.0 for g in self.surface_gain.values()):
+            raise ValueError("surface_gain values must lie in [0, 1]")
+        return self
+
+    def friction_gain(self, report: FrictionAhead | None) -> float:
+        if report is None or not math.isfinite(report.mu) or report.age_s > self.max_age_s or report.age_s < 0:
+            return 1.0
+        g_mu = 1.0 - ramp_down(report.mu, self.mu_bad, self.mu_ok)  # 1 at mu_ok and above, 0 at mu_bad
+        weight = min(max(report.confidence, 0.0), 1.0) * (1.0 - report.age_s / self.max_age_s)
+        return 1.0 - weight * (1.0 - g_mu)
+
+    def weather_gain(self, weather: WeatherNow | None) -> float:
+        if weather is None or weather.age_s > self.weather_max_age_s or weather.age_s < 0:
+            return 1.0
+        return self.surface_gain.get(weather.surface, 1.0)
+
+    def gain(self, report: FrictionAhead | None, weather: WeatherNow | None) -> float:
+        return min(self.friction_gain(report), self.weather_gain(weather))
+
+    def oracle_gain(self, mu_true: float | None) -> float:
+        """The true friction under the ego with full confidence: an upper bound for the V2X signal."""
+        return self.friction_gain(None if mu_true is None else FrictionAhead(mu_true, 0.0, 1.0))
