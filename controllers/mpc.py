@@ -19,12 +19,15 @@ from __future__ import annotations
 import contextlib
 import io
 from dataclasses import dataclass, field
+from typing import Annotated, Literal
 
 import numpy as np
 import osqp
+from pydantic import Field
 from scipy import sparse
 
 from controllers.base import Info, Observation
+from controllers.params import Params
 from controllers.vehicle import (
     DELTA_MAX_RAD,
     DELTA_RATE_MAX_RAD,
@@ -34,16 +37,27 @@ from controllers.vehicle import (
     steady_state_steer,
 )
 
+NonNegative = Annotated[float, Field(ge=0)]
 
-@dataclass(frozen=True)
-class MpcWeights:
-    horizon: int = 15
-    q_diag: tuple[float, float, float, float] = (14.0, 5.0, 1.0, 2.0)
-    qf_diag: tuple[float, float, float, float] = (14.0, 5.0, 1.0, 2.0)
-    r: float = 0.06
-    r_d: float = 1.5
-    delta_max_rad: float = DELTA_MAX_RAD
-    delta_rate_max_rad: float = DELTA_RATE_MAX_RAD
+
+class MpcWeights(Params):
+    """The MPC section's horizon, weights (Q = Q_f = diag(14, 5, 1, 2), R = 0.06, R_d = 1.5) and limits."""
+
+    horizon: int = Field(15, ge=1, le=200)
+    q_diag: tuple[NonNegative, NonNegative, NonNegative, NonNegative] = (14.0, 5.0, 1.0, 2.0)
+    qf_diag: tuple[NonNegative, NonNegative, NonNegative, NonNegative] = (14.0, 5.0, 1.0, 2.0)
+    r: float = Field(0.06, gt=0)
+    r_d: NonNegative = 1.5
+    delta_max_rad: float = Field(DELTA_MAX_RAD, gt=0)
+    delta_rate_max_rad: float = Field(DELTA_RATE_MAX_RAD, gt=0)
+
+
+class MpcConfig(MpcWeights):
+    """The scenario's `controller.mpc` section: weights plus how the QP is solved."""
+
+    solver: Literal["fast", "osqp"] = "fast"
+    osqp: Literal["tight", "defaults"] = "tight"
+    v2x_adapted: bool = False  # prediction model from the V2X friction estimate (see MpcController)
 
 
 @dataclass(frozen=True)

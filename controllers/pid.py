@@ -13,14 +13,12 @@ mean|delta| 0.00279 (-0.1 %).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from controllers.base import Info, Observation, saturate
+from controllers.params import Params
 from controllers.vehicle import DELTA_MAX_RAD, VehicleParams, steady_state_steer
 
 
-@dataclass(frozen=True)
-class PidGains:
+class PidGains(Params):
     kp: float = 0.3563
     ki: float = 0.0
     kd: float = 0.0635

@@ -6,8 +6,8 @@ from collections.abc import Callable
 
 from controllers.base import Controller
 from controllers.hybrid import HybridController
-from controllers.mpc import MpcController, MpcWeights, OsqpSettings
-from controllers.pid import PidController, PidGains
+from controllers.mpc import MpcController, OsqpSettings
+from controllers.pid import PidController
 from controllers.schedulers.base import Scheduler
 from controllers.schedulers.variants import build_scheduler as build_variant
 from controllers.vehicle import discrete_model
@@ -16,18 +16,13 @@ from cosim.road import Road, StraightRoad
 
 
 def build_pid(scenario) -> Controller:
-    c = scenario.controller.pid
-    return PidController(scenario.params(), PidGains(kp=c.kp, ki=c.ki, kd=c.kd))
+    return PidController(scenario.params(), scenario.controller.pid)
 
 
 def build_mpc(scenario) -> Controller:
     c = scenario.controller.mpc
-    weights = MpcWeights(
-        horizon=c.horizon, q_diag=c.q_diag, qf_diag=c.qf_diag, r=c.r, r_d=c.r_d,
-        delta_max_rad=c.delta_max_rad, delta_rate_max_rad=c.delta_rate_max_rad,
-    )
     settings = OsqpSettings() if c.osqp == "tight" else None
-    return MpcController(scenario.params(), weights, solver=c.solver, osqp_settings=settings)
+    return MpcController(scenario.params(), c, solver=c.solver, osqp_settings=settings)
 
 
 def build_sac(scenario) -> Controller:

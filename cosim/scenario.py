@@ -17,9 +17,10 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from controllers.mpc import MpcConfig
 from controllers.pid import PidGains
 from controllers.schedulers.variants import SchedulerConfig
-from controllers.vehicle import DELTA_MAX_RAD, DELTA_RATE_MAX_RAD, VehicleParams
+from controllers.vehicle import VehicleParams
 from cosim.errors import CosimError
 
 DEFAULT_STEPS = 400
@@ -77,35 +78,16 @@ class PlantConfig(Strict):
     tyre: Literal["brush", "linear"] = "brush"
 
 
-class PidConfig(Strict):
-    kp: float = PidGains.kp
-    ki: float = PidGains.ki
-    kd: float = PidGains.kd
-
-
-class MpcConfig(Strict):
-    horizon: Annotated[int, Field(ge=1, le=200)] = 15
-    q_diag: tuple[NonNegative, NonNegative, NonNegative, NonNegative] = (14.0, 5.0, 1.0, 2.0)
-    qf_diag: tuple[NonNegative, NonNegative, NonNegative, NonNegative] = (14.0, 5.0, 1.0, 2.0)
-    r: Positive = 0.06
-    r_d: NonNegative = 1.5
-    delta_max_rad: Positive = DELTA_MAX_RAD
-    delta_rate_max_rad: Positive = DELTA_RATE_MAX_RAD
-    solver: Literal["fast", "osqp"] = "fast"
-    osqp: Literal["tight", "defaults"] = "tight"
-    v2x_adapted: bool = False
-
-
 class SacConfig(Strict):
     seed: Annotated[int, Field(ge=0)] = 0
-    weights_dir: Path | None = None
+    weights_dir: Path | None = None  # None: the committed actors
 
 
 class ControllerConfig(Strict):
     """`kind` selects the controller; each kind reads its own section (the hybrid reads mpc and sac)."""
 
     kind: str = "mpc"
-    pid: PidConfig = PidConfig()
+    pid: PidGains = PidGains()
     mpc: MpcConfig = MpcConfig()
     sac: SacConfig = SacConfig()
 

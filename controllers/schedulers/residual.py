@@ -15,13 +15,14 @@ import numpy as np
 from pydantic import Field
 from scipy.stats import chi2
 
-from controllers.schedulers.signals import _Params, ramp_down
+from controllers.params import Params
+from controllers.schedulers.signals import ramp_down
 from controllers.vehicle import DiscreteModel
 
 CASE_C_SIGMA = (1e-3, 5e-4, 5e-3, 2e-3)
 
 
-class ResidualSignal(_Params):
+class ResidualSignal(Params):
     """Window, chi^2 level and the noise the nominal model is allowed."""
 
     window_steps: int = Field(10, ge=1)

@@ -14,13 +14,13 @@ from collections.abc import Callable
 
 from pydantic import Field, model_validator
 
+from controllers.params import Params
 from controllers.schedulers.base import SchedulerInputs
-from controllers.schedulers.signals import _Params
 
 Gain = Callable[[SchedulerInputs], float]
 
 
-class Shaping(_Params):
+class Shaping(Params):
     lambda_nom: float = Field(12.0, ge=0)
     lambda_min: float = Field(0.1, ge=0)
     down_time_s: float = Field(0.1, gt=0)  # full swing toward the MPC at most this fast

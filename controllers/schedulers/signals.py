@@ -4,13 +4,10 @@ from __future__ import annotations
 
 import math
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
+from controllers.params import Params
 from controllers.schedulers.base import FrictionAhead, WeatherNow
-
-
-class _Params(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 def ramp_down(value: float, full: float, zero: float) -> float:
@@ -23,7 +20,7 @@ def ramp_down(value: float, full: float, zero: float) -> float:
     return 1.0 - u * u * (3.0 - 2.0 * u)
 
 
-class StateSignal(_Params):
+class StateSignal(Params):
     """|e_y| / 0.4 m and |e_psi| / 0.10 rad against the SAC training box (the paper's SAC section)."""
 
     ey_box_m: float = Field(0.4, gt=0)
@@ -45,7 +42,7 @@ class StateSignal(_Params):
 SURFACE_GAIN = {"dry": 1.0, "damp": 1.0, "wet": 0.5, "flooded": 0.1, "snow": 0.1, "ice": 0.0}
 
 
-class FrictionSignal(_Params):
+class FrictionSignal(Params):
     """Friction ahead: full authority above mu_ok, none below mu_bad, weighted by confidence and freshness."""
 
     mu_ok: float = Field(0.7, ge=0, le=1.2)
