@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import io
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Annotated, Literal
 
 import numpy as np
@@ -28,13 +28,14 @@ from scipy import sparse
 
 from controllers.base import Info, Observation
 from controllers.params import Params
+from controllers.tyre import tyre_model
 from controllers.vehicle import (
     DELTA_MAX_RAD,
     DELTA_RATE_MAX_RAD,
     DiscreteModel,
     VehicleParams,
     discrete_model,
-    steady_state_steer,
+    steady_state,
 )
 
 NonNegative = Annotated[float, Field(ge=0)]
@@ -80,37 +81,44 @@ class OsqpSettings:
 
 @dataclass(frozen=True)
 class CondensedQp:
-    """H = 2(Gamma'Qb Gamma + R I + R_d D'D); q = F @ [x0; K; d_prev]; constraints C U in [lo, hi] + Lb d_prev."""
+    """H = 2(Gamma'Qb Gamma + R I + R_d D'D); q = linear @ z; constraints C U in [-bound, bound] + shift d_prev.
+
+    z = [x0; K; d_prev; 1]: state, curvature preview, previous command, and the constant
+    of an affine (linearised-tyre) model.
+    """
 
     hessian: np.ndarray  # (N, N)
-    linear: np.ndarray  # (N, 4 + N + 1): q = linear @ z, z = [x0; K; d_prev]
+    linear: np.ndarray  # (N, 4 + N + 2): q = linear @ z
     constraint: np.ndarray  # (2N, N): [I; D]
     bound: np.ndarray  # (2N,) symmetric bounds before the d_prev shift
     bound_shift: np.ndarray  # (2N,) times d_prev: the first rate row is d_0 - d_prev
-    gain: np.ndarray  # (N, 4 + N + 1): unconstrained U* = gain @ z
-    constraint_gain: np.ndarray  # (2N, 4 + N + 1): C U* - bound_shift d_prev
+    gain: np.ndarray  # (N, 4 + N + 2): unconstrained U* = gain @ z
+    constraint_gain: np.ndarray  # (2N, 4 + N + 2): C U* - bound_shift d_prev
 
 
-def condense(model: DiscreteModel, w: MpcWeights, x_ss_unit: np.ndarray | None = None,
-             delta_ss_unit: float = 0.0) -> CondensedQp:
+def condense(model: DiscreteModel, w: MpcWeights) -> CondensedQp:
     """Build the condensed QP of Eq. (mpccost) with Phi, Gamma of Eq. (phi-gamma).
 
-    `x_ss_unit`, `delta_ss_unit`: the steady cornering state and steer per unit curvature
-    (`steady_state_steer(params, 1.0)`), the reference the curvature preview shifts the cost to.
+    On a curve the cost is taken about the model's steady cornering solution, which is
+    linear in kappa plus (for an affine model) a constant: x_ss = kappa x_u + x_c.
     """
     n = w.horizon
-    x_ss_unit = np.zeros(4) if x_ss_unit is None else np.asarray(x_ss_unit, dtype=float)
+    delta_u, x_u = steady_state(replace(model, d=None), 1.0)
+    delta_c, x_c = steady_state(model, 0.0)
     a, b, e = model.A, model.B.reshape(4, 1), model.E.reshape(4, 1)
+    dconst = np.zeros((4, 1)) if model.d is None else model.d.reshape(4, 1)
     powers = [np.eye(4)]
     for _ in range(n):
         powers.append(a @ powers[-1])
     phi = np.vstack(powers[1:])
     gamma = np.zeros((4 * n, n))
     gamma_k = np.zeros((4 * n, n))
+    offset = np.zeros(4 * n)  # predicted states' response to the constant d
     for i in range(n):
         for j in range(i + 1):
             gamma[4 * i : 4 * i + 4, j : j + 1] = powers[i - j] @ b
             gamma_k[4 * i : 4 * i + 4, j : j + 1] = powers[i - j] @ e
+            offset[4 * i : 4 * i + 4] += (powers[i - j] @ dconst)[:, 0]
     # x_1..x_{N-1} weighted by Q, x_N by Q_f (x_0's term is a constant)
     qbar = np.diag(np.concatenate([np.tile(w.q_diag, n - 1), w.qf_diag]))
     diff = np.eye(n) - np.eye(n, k=-1)  # (D U)_i = d_i - d_{i-1}, with d_{-1} entering via e_0
@@ -121,20 +129,37 @@ def condense(model: DiscreteModel, w: MpcWeights, x_ss_unit: np.ndarray | None =
     # references: x_{i+1} against x_ss(kappa_{min(i+1, N-1)}), d_i against d_ss(kappa_i)
     x_ref = np.zeros((4 * n, n))
     for i in range(n):
-        x_ref[4 * i : 4 * i + 4, min(i + 1, n - 1)] = x_ss_unit
-    k_block = gamma.T @ qbar @ (gamma_k - x_ref) - w.r * delta_ss_unit * np.eye(n)
-    linear = 2.0 * np.hstack([gamma.T @ qbar @ phi, k_block, (-w.r_d * diff.T @ e0)[:, None]])
+        x_ref[4 * i : 4 * i + 4, min(i + 1, n - 1)] = x_u
+    k_block = gamma.T @ qbar @ (gamma_k - x_ref) - w.r * delta_u * np.eye(n)
+    const = gamma.T @ qbar @ (offset - np.tile(x_c, n)) - w.r * delta_c * np.ones(n)
+    linear = 2.0 * np.column_stack([gamma.T @ qbar @ phi, k_block, -w.r_d * diff.T @ e0, const])
     constraint = np.vstack([np.eye(n), diff])
     bound = np.concatenate([np.full(n, w.delta_max_rad), np.full(n, w.delta_rate_max_rad)])
     bound_shift = np.concatenate([np.zeros(n), e0])
     gain = -np.linalg.solve(hessian, linear)
     constraint_gain = constraint @ gain
-    constraint_gain[:, -1] -= bound_shift
+    constraint_gain[:, -2] -= bound_shift
     return CondensedQp(hessian, linear, constraint, bound, bound_shift, gain, constraint_gain)
 
 
+def upper_triangle(h: np.ndarray) -> sparse.csc_matrix:
+    """OSQP's P: the full upper triangle, zeros kept, so every model has the same sparsity pattern."""
+    rows, cols = np.triu_indices(len(h))
+    return sparse.csc_matrix((h[rows, cols], (rows, cols)), shape=h.shape)
+
+
+# V2X-adapted prediction models are condensed once per (curvature, friction) cell of this size
+ADAPT_KAPPA_STEP = 5e-5  # 1/m
+ADAPT_MU_STEP = 0.02
+
+
 class MpcController:
-    """Condensed linear MPC; `solver='fast'` (exact fast path, OSQP when a constraint binds) or 'osqp'."""
+    """Condensed linear MPC; `solver='fast'` (exact fast path, OSQP when a constraint binds) or 'osqp'.
+
+    With `v2x_adapted`, a friction estimate in the observation replaces the nominal
+    prediction model on curves by the brush-tyre linearisation the plant uses
+    (`controllers.tyre.tyre_model`) at the current curvature and the reported friction.
+    """
 
     name = "mpc"
 
@@ -144,19 +169,22 @@ class MpcController:
         weights: MpcWeights = MpcWeights(),
         solver: str = "fast",
         osqp_settings: OsqpSettings | None = OsqpSettings(),
+        v2x_adapted: bool = False,
     ) -> None:
         if solver not in ("fast", "osqp"):
             raise ValueError(f"solver must be 'fast' or 'osqp', got {solver!r}")
-        self.weights, self.solver = weights, solver
-        delta_ss_unit, x_ss_unit = steady_state_steer(params, 1.0)
-        self.qp = condense(discrete_model(params), weights, x_ss_unit, delta_ss_unit)
+        self.params, self.weights, self.solver, self.v2x_adapted = params, weights, solver, v2x_adapted
+        self.nominal = condense(discrete_model(params), weights)
+        self.qp = self.nominal
+        self._adapted: dict[tuple[int, int], CondensedQp] = {}
         n = weights.horizon
-        self._z = np.zeros(4 + n + 1)
+        self._z = np.zeros(4 + n + 2)
+        self._z[-1] = 1.0
         self._osqp = osqp.OSQP()
         settings = {} if osqp_settings is None else osqp_settings.as_kwargs()
         with contextlib.redirect_stdout(io.StringIO()):
             self._osqp.setup(
-                P=sparse.triu(sparse.csc_matrix(self.qp.hessian), format="csc"),
+                P=upper_triangle(self.qp.hessian),
                 q=np.zeros(n),
                 A=sparse.csc_matrix(self.qp.constraint),
                 l=-self.qp.bound,
@@ -181,18 +209,32 @@ class MpcController:
         else:  # hold the last known curvature beyond the preview
             z[4 : 4 + len(k)] = k
             z[4 + len(k) : 4 + n] = k[-1]
-        z[-1] = obs.delta_prev_rad
+        z[-2] = obs.delta_prev_rad
         return z
+
+    def _select_model(self, obs: Observation) -> CondensedQp:
+        kappa = float(obs.kappa_preview[0])
+        if not self.v2x_adapted or obs.mu_estimate is None or kappa == 0.0:
+            return self.nominal
+        key = (round(kappa / ADAPT_KAPPA_STEP), round(obs.mu_estimate / ADAPT_MU_STEP))
+        qp = self._adapted.get(key)
+        if qp is None:
+            model = tyre_model(self.params, key[0] * ADAPT_KAPPA_STEP, max(key[1] * ADAPT_MU_STEP, ADAPT_MU_STEP))
+            qp = self._adapted[key] = condense(model, self.weights)
+        return qp
 
     def solve(self, obs: Observation) -> tuple[np.ndarray, bool]:
         """The optimal input sequence U and whether OSQP was needed (a constraint binds)."""
         z = self._stack(obs)
-        qp = self.qp
+        qp = self._select_model(obs)
+        if qp is not self.qp:
+            self.qp = qp
+            self._osqp.update(Px=upper_triangle(qp.hessian).data)
         if self.solver == "fast":
             u_star = qp.gain @ z
             if np.all(np.abs(qp.constraint_gain @ z) <= qp.bound):
                 return u_star, False
-        shift = qp.bound_shift * z[-1]
+        shift = qp.bound_shift * z[-2]
         self._osqp.update(q=qp.linear @ z, l=shift - qp.bound, u=shift + qp.bound)
         with contextlib.redirect_stdout(io.StringIO()):
             res = self._osqp.solve(raise_error=False)
@@ -200,7 +242,7 @@ class MpcController:
         if res.info.status_val not in (1, 2):  # solved / solved inaccurate
             self.osqp_failures += 1
             # never apply an uncertified action silently: fall back to holding within the rate limit
-            fallback = np.full(self.weights.horizon, np.clip(z[-1], -self.weights.delta_max_rad,
+            fallback = np.full(self.weights.horizon, np.clip(z[-2], -self.weights.delta_max_rad,
                                                              self.weights.delta_max_rad))
             return fallback, True
         return np.asarray(res.x), True

@@ -40,17 +40,20 @@ class VehicleParams:
 
 @dataclass(frozen=True)
 class DiscreteModel:
-    """x_{k+1} = A x_k + B delta_k + E kappa_k (forward Euler)."""
+    """x_{k+1} = A x_k + B delta_k + E kappa_k + d (forward Euler; d = 0 but for a linearised tyre)."""
 
     A: np.ndarray
     B: np.ndarray  # shape (4,)
     E: np.ndarray  # shape (4,)
+    d: np.ndarray | None = None  # shape (4,): constant force-offset term of an affine tyre linearisation
 
     def step(self, x: np.ndarray, delta: float, kappa: float = 0.0) -> np.ndarray:
         """One step of Eq. (linmodel) with the curvature disturbance."""
         x_next = self.A @ x + self.B * delta
         if kappa:
             x_next += self.E * kappa
+        if self.d is not None:
+            x_next += self.d
         return x_next
 
 
@@ -78,20 +81,23 @@ def discrete_model(p: VehicleParams) -> DiscreteModel:
     return DiscreteModel(A=np.eye(4) + p.dt_s * a_c, B=p.dt_s * b_c, E=p.dt_s * e_c)
 
 
-def steady_state_steer(p: VehicleParams, kappa: float) -> tuple[float, np.ndarray]:
+def steady_state(model: DiscreteModel, kappa: float) -> tuple[float, np.ndarray]:
     """Steering and state that hold a constant-curvature road with e_y = 0.
 
-    Solves the continuous-time equilibrium of the error dynamics with e_y = 0,
-    r = v_x kappa; returns (delta_ss, x_ss) with x_ss = (0, e_psi_ss, v_y_ss, r_ss).
-    Used as the curvature feedforward of the non-predictive controllers.
+    Solves x = A x + B delta + E kappa + d for (e_psi, v_y, r, delta) with e_y = 0
+    (for forward Euler this is the continuous-time equilibrium); returns
+    (delta_ss, x_ss) with x_ss = (0, e_psi_ss, v_y_ss, r_ss).
     """
+    rhs = model.E * kappa + (0.0 if model.d is None else model.d)
+    if not np.any(rhs):
+        return 0.0, np.zeros(4)
+    lhs = np.column_stack([(np.eye(4) - model.A)[:, 1:], -model.B])
+    z = np.linalg.solve(lhs, rhs)
+    return float(z[3]), np.array([0.0, z[0], z[1], z[2]])
+
+
+def steady_state_steer(p: VehicleParams, kappa: float) -> tuple[float, np.ndarray]:
+    """`steady_state` of the nominal model: the curvature feedforward of the non-predictive controllers."""
     if kappa == 0.0:
         return 0.0, np.zeros(4)
-    a_c, b_c, e_c = continuous_matrices(p)
-    # unknowns z = (e_psi, v_y, delta) with e_y = 0 and r = v_x kappa fixed:
-    r_ss = p.vx_mps * kappa
-    cols = np.column_stack([a_c[:, 1], a_c[:, 2], b_c])
-    rhs = -(a_c[:, 3] * r_ss + e_c * kappa)
-    # rows e_y', v_y', r' (e_psi' = r - v_x kappa = 0 holds by construction)
-    z = np.linalg.solve(cols[[0, 2, 3]], rhs[[0, 2, 3]])
-    return float(z[2]), np.array([0.0, z[0], z[1], r_ss])
+    return steady_state(discrete_model(p), kappa)

@@ -22,7 +22,7 @@ def build_pid(scenario) -> Controller:
 def build_mpc(scenario) -> Controller:
     c = scenario.controller.mpc
     settings = OsqpSettings() if c.osqp == "tight" else None
-    return MpcController(scenario.params(), c, solver=c.solver, osqp_settings=settings)
+    return MpcController(scenario.params(), c, solver=c.solver, osqp_settings=settings, v2x_adapted=c.v2x_adapted)
 
 
 def build_sac(scenario) -> Controller:

@@ -23,7 +23,7 @@ def certify_optimum(qp, z, u, tol=1e-7):
 
     Returns the exact active-set optimum; asserts primal feasibility and multiplier signs.
     """
-    shift = qp.bound_shift * z[-1]
+    shift = qp.bound_shift * z[-2]
     cu = qp.constraint @ u
     upper = np.abs(cu - (shift + qp.bound)) < tol
     lower = np.abs(cu - (shift - qp.bound)) < tol
@@ -92,3 +92,29 @@ def test_condensed_prediction_matches_simulation():
     assert qp.hessian.shape == (15, 15)
     np.testing.assert_allclose(qp.hessian, qp.hessian.T)
     assert np.all(np.linalg.eigvalsh(qp.hessian) > 0)
+
+
+def test_v2x_adapted_mpc_uses_the_plant_tyre_model_on_a_wet_curve():
+    """With the true friction reported, the adapted MPC holds a wet curve with no standing error."""
+    from controllers.tyre import tyre_model
+
+    kappa, mu = 1 / 60.0, 0.5
+    plant = tyre_model(PARAMS, kappa, mu)
+    errors = {}
+    for adapted in (False, True):
+        ctrl = MpcController(PARAMS, v2x_adapted=adapted)
+        x, d = np.zeros(4), 0.0
+        for _ in range(400):
+            d, _ = ctrl.act(Observation(x=x, delta_prev_rad=d, kappa_preview=np.full(15, kappa), mu_estimate=mu))
+            x = plant.step(x, d, kappa)
+        errors[adapted] = abs(x[0])
+    assert errors[True] < 1e-5 < 1e-3 < errors[False], errors  # 1e-5: the model cache quantises kappa
+
+
+def test_adapted_mpc_fast_path_agrees_with_osqp():
+    fast = MpcController(PARAMS, solver="fast", v2x_adapted=True)
+    plain = MpcController(PARAMS, solver="osqp", v2x_adapted=True)
+    for i, obs in enumerate(random_observations(120, seed=3)):
+        obs = Observation(x=obs.x, delta_prev_rad=obs.delta_prev_rad, kappa_preview=np.full(15, 0.01 + 0.002 * (i % 3)),
+                          mu_estimate=0.4 + 0.1 * (i % 4))
+        np.testing.assert_allclose(fast.solve(obs)[0], plain.solve(obs)[0], atol=1e-6)

@@ -1,10 +1,16 @@
 import numpy as np
 import pytest
 
-from controllers.vehicle import VehicleParams, continuous_matrices, discrete_model, steady_state_steer
-from cosim.plant import Plant, tyre_model
+from controllers.tyre import brush_force, linearise_axle, tyre_model
+from controllers.vehicle import (
+    VehicleParams,
+    continuous_matrices,
+    discrete_model,
+    steady_state,
+    steady_state_steer,
+)
+from cosim.plant import Plant
 from cosim.scenario import PlantConfig
-from cosim.tyre import brush_force, linearise_axle
 
 P = VehicleParams()
 
@@ -59,11 +65,19 @@ def test_straight_road_is_the_paper_model_for_any_mu(mu):
 
 def test_friction_matters_on_a_curve_and_holds_steady_state_force():
     kappa = 1 / 60.0
-    dry, d_dry = tyre_model(P, kappa, 1.0)
-    wet, d_wet = tyre_model(P, kappa, 0.5)
+    dry, wet = tyre_model(P, kappa, 1.0), tyre_model(P, kappa, 0.5)
     assert wet.B[2] < dry.B[2] < discrete_model(P).B[2]
-    # on a dry curve, the linear model's steady state is close to the brush one
-    assert np.all(np.isfinite(d_dry)) and np.all(np.isfinite(d_wet))
+    # at the brush steady state the axle forces are exactly those the curve demands
+    for mu, model in ((1.0, dry), (0.5, wet)):
+        delta, x_ss = steady_state(model, kappa)
+        np.testing.assert_allclose(model.step(x_ss, delta, kappa), x_ss, atol=1e-12)
+        alpha_f = delta - (x_ss[2] + P.lf_m * x_ss[3]) / P.vx_mps
+        wheelbase = P.lf_m + P.lr_m
+        f_req = P.mass_kg * P.vx_mps**2 * kappa * P.lr_m / wheelbase
+        fz = P.mass_kg * 9.81 * P.lr_m / wheelbase
+        assert brush_force(alpha_f, 2 * P.cf_n_per_rad, mu, fz) == pytest.approx(f_req, rel=1e-6)
+    # more steering is needed on the wet curve than the nominal model says
+    assert steady_state(wet, kappa)[0] > steady_state(dry, kappa)[0] > steady_state_steer(P, kappa)[0]
 
 
 def test_stiffness_scale_and_noise():

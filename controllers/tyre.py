@@ -13,7 +13,7 @@ m v_x^2 kappa l_f / L at the rear; with phi = |F_req| / (mu F_z),
 
     1 - u = (1 - phi)^(1/3),   C_tan = C (1 - phi)^(2/3).
 
-The plant uses the affine linearisation F_y ~ F_ss + C_tan (alpha - alpha_ss): the
+The plant (and the V2X-adapted MPC's prediction model) use the affine linearisation F_y ~ F_ss + C_tan (alpha - alpha_ss): the
 perturbation dynamics see the tangent stiffness C_tan, the steady state sees the
 true brush force. On a straight road (phi = 0) C_tan = C for any mu: the paper's
 model exactly. When phi >= 1 the curve cannot be held: the axle saturates
@@ -23,7 +23,11 @@ model exactly. When phi >= 1 the curve cannot be held: the axle saturates
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from controllers.vehicle import DiscreteModel, VehicleParams, discrete_model
 
 GRAVITY_MPS2 = 9.81
 
@@ -59,3 +63,22 @@ def linearise_axle(force_req_n: float, c_n_per_rad: float, mu: float, fz_n: floa
     alpha_ss = math.copysign(3.0 * cap * (1.0 - one_minus_u) / c_n_per_rad, force_req_n)
     c_tan = c_n_per_rad * one_minus_u**2
     return AxleLinearisation(c_tan, force_req_n - c_tan * alpha_ss, False)
+
+
+def tyre_model(p: VehicleParams, kappa: float, mu: float) -> DiscreteModel:
+    """The bicycle model with brush axles linearised at the cornering steady state of curvature kappa.
+
+    A, B use the tangent stiffnesses; d carries the force offsets, dt (0, 0, (F_f + F_r)/m,
+    (l_f F_f - l_r F_r)/I_z), so that the model's steady state is the brush tyre's.
+    """
+    wheelbase = p.lf_m + p.lr_m
+    lateral_force = p.mass_kg * p.vx_mps**2 * kappa
+    fz_front = p.mass_kg * GRAVITY_MPS2 * p.lr_m / wheelbase
+    fz_rear = p.mass_kg * GRAVITY_MPS2 * p.lf_m / wheelbase
+    # the paper's C_f, C_r are per tyre: an axle has 2 C
+    front = linearise_axle(lateral_force * p.lr_m / wheelbase, 2 * p.cf_n_per_rad, mu, fz_front)
+    rear = linearise_axle(lateral_force * p.lf_m / wheelbase, 2 * p.cr_n_per_rad, mu, fz_rear)
+    local = discrete_model(replace(p, cf_n_per_rad=front.c_tan_n_per_rad / 2, cr_n_per_rad=rear.c_tan_n_per_rad / 2))
+    f_f, f_r = front.force_offset_n, rear.force_offset_n
+    d = p.dt_s * np.array([0.0, 0.0, (f_f + f_r) / p.mass_kg, (p.lf_m * f_f - p.lr_m * f_r) / p.yaw_inertia_kgm2])
+    return replace(local, d=d)
