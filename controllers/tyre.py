@@ -15,7 +15,8 @@ m v_x^2 kappa l_f / L at the rear; with phi = |F_req| / (mu F_z),
 
 The plant (and the V2X-adapted MPC's prediction model) use the affine
 linearisation F_y ~ F_ss + C_tan (alpha - alpha_ss): the perturbation dynamics
-see the tangent stiffness C_tan, the steady state sees the true brush force. On a straight road (phi = 0) C_tan = C for any mu: the paper's
+see the tangent stiffness C_tan, the steady state sees the true brush force.
+On a straight road (phi = 0) C_tan = C for any mu: the paper's
 model exactly. When phi >= 1 the curve cannot be held: the axle saturates
 (C_tan = 0, F_y = mu F_z).
 """
