@@ -34,8 +34,14 @@ def cell_hash(cell: Cell) -> str:
     return scenario_hash(cell.scenario)
 
 
+TRACE_KEEP = ("t", "s", "e_y", "delta", "lambda", "mu_true", "kappa")
+
+
 def run_cell(cell: Cell, keep_traces: bool = False) -> dict[str, Any]:
-    """Run every episode of the cell's scenario; the cell document (metrics per episode)."""
+    """Run every episode of the cell's scenario; the cell document (metrics per episode).
+
+    With `keep_traces`, the first episode's time series of `TRACE_KEEP` are kept for plots.
+    """
     from cosim.episode import run_episode
     from cosim.runs import episode_entry
 
@@ -46,8 +52,9 @@ def run_cell(cell: Cell, keep_traces: bool = False) -> dict[str, Any]:
         "scenario": cell.scenario.model_dump(mode="json"),
         "episodes": [episode_entry(cell.scenario, r) for r in results],
     }
-    if keep_traces:
-        doc["traces"] = [{k: v.tolist() for k, v in r.trace.items()} for r in results]
+    if keep_traces and results:
+        doc["trace"] = {k: [None if v != v else v for v in results[0].trace[k].tolist()]
+                        for k in TRACE_KEEP if k in results[0].trace}
     return doc
 
 

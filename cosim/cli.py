@@ -73,6 +73,23 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_ablate(args: argparse.Namespace) -> int:
+    from cosim.ablate import AblationPlan, ablate, markdown, suite_files
+
+    plan = AblationPlan(
+        scenarios=suite_files(Path(args.suite)),
+        schedulers=tuple(s for s in args.schedulers.split(",") if s),
+        controllers=tuple(c for c in args.controllers.split(",") if c),
+        seeds=tuple(parse_seeds(args.seeds)),
+        overrides=tuple(args.set),
+    )
+    out = Path(args.out) if args.out else Path("runs") / f"ablate-{Path(args.suite).stem}"
+    rows = ablate(plan, out, workers=args.workers)
+    print(markdown(rows))
+    print(f"results: {out / 'results.md'}")
+    return 0
+
+
 def progress(items, desc: str, disable: bool = False):
     from tqdm import tqdm
 
@@ -97,6 +114,16 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--quick", action="store_true", help="reduced: lambda in {1, 12}, 2 noise seeds in Case C")
     rep.add_argument("--weights-dir", default=None, help="SAC actors to use (default: the committed ones)")
     rep.set_defaults(func=_cmd_reproduce)
+
+    abl = sub.add_parser("ablate", help="scheduler variants x controllers x SAC seeds over a scenario suite")
+    abl.add_argument("suite", help="a folder of scenario files or a suite YAML (scenarios: [...])")
+    abl.add_argument("--schedulers", default="fixed,state,v2x,residual,all,oracle")
+    abl.add_argument("--controllers", default="hybrid,mpc")
+    abl.add_argument("--seeds", default="0", help="SAC seeds, e.g. 0-4")
+    abl.add_argument("--workers", type=int, default=2)
+    abl.add_argument("--out", default=None, help="default runs/ablate-<suite>")
+    abl.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every scenario")
+    abl.set_defaults(func=_cmd_ablate)
 
     train = sub.add_parser("train", help="train SAC policies (the paper's setup), resumable")
     train.add_argument("--seeds", default="0-4")

@@ -42,3 +42,47 @@ def plot_episodes(results, path: Path, title: str = "", labels: list[str] | None
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110, metadata={"Software": None})
     plt.close(fig)
+
+
+def plot_ablation_traces(series: list[tuple[str, dict]], path: Path, title: str) -> None:
+    """lambda(t) and e_y(t) of each variant on one scenario."""
+    fig, (ax_l, ax_e) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    for name, tr in series:
+        t = np.asarray(tr["t"], dtype=float)
+        if "lambda" in tr and name.startswith("hybrid"):
+            ax_l.plot(t[: len(tr["lambda"])], np.asarray(tr["lambda"], dtype=float), label=name, lw=1.2)
+        ax_e.plot(t, np.asarray(tr["e_y"], dtype=float), label=name, lw=1.1)
+    ax_l.set_ylabel(r"$\lambda$")
+    ax_e.set_ylabel("$e_y$ [m]")
+    ax_e.set_xlabel("t [s]")
+    for ax in (ax_l, ax_e):
+        ax.grid(alpha=0.3)
+    ax_e.legend(fontsize=7, ncol=4)
+    ax_l.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, metadata={"Software": None})
+    plt.close(fig)
+
+
+def plot_ablation_chart(rows: list[dict], path: Path) -> None:
+    """Grouped bars: RMSE, mean max|e_y| and divergences per variant, one group per scenario."""
+    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
+    metrics = [("rmse_ey_mean", "RMSE(e_y) [m] (convergent)"), ("max_abs_ey_mean", "mean max|e_y| [m]"),
+               ("diverged", "diverged episodes")]
+    fig, axes = plt.subplots(len(metrics), 1, figsize=(max(8, 1.4 * len(scenarios) * len(variants) / 3), 8))
+    width = 0.8 / max(len(variants), 1)
+    x = np.arange(len(scenarios))
+    table = {(r["scenario"], r["variant"]): r for r in rows}
+    for ax, (key, label) in zip(axes, metrics, strict=True):
+        for i, v in enumerate(variants):
+            vals = [table.get((s, v), {}).get(key) for s in scenarios]
+            ax.bar(x + (i - len(variants) / 2 + 0.5) * width, [np.nan if a is None else a for a in vals], width,
+                   label=v)
+        ax.set_ylabel(label, fontsize=8)
+        ax.set_xticks(x, scenarios, fontsize=8, rotation=15)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].legend(fontsize=7, ncol=min(len(variants), 4))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, metadata={"Software": None})
+    plt.close(fig)
