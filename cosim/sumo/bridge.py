@@ -1,0 +1,372 @@
+"""The SUMO bridge: the one object in a process that owns libsumo (or a TraCI connection to sumo-gui).
+
+libsumo is process-global: one simulation per process, and ``start`` without
+``close`` silently replaces it. Only one ``SumoBridge`` may therefore be open
+per process; ``start`` raises ``CosimError`` when a simulation is already
+loaded. Run parallel episodes in separate processes.
+
+Per step (``step``): weather μ for the new time is written into the lanes that
+change, one ``simulationStep()``, then one context subscription on the ego
+returns the ego and every vehicle up to ``context_radius_m`` downstream.
+``set_lateral`` writes the ego's lateral offset back with ``moveToXY`` so that
+sumo-gui and SUMO outputs show the real lateral motion.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from types import ModuleType, TracebackType
+from typing import Self
+
+import libsumo
+import numpy as np
+import traci
+from traci import constants as tc
+
+from cosim.errors import CosimError
+from cosim.sumo.config import SumoRoadConfig
+from cosim.sumo.geometry import RouteGeometry, geometry_from_sumo
+from cosim.sumo.launch import SumoInputs, checked_inputs, sumo_command
+from cosim.sumo.samples import EgoSample, FrictionSharing, VehicleSample
+from cosim.sumo.surface import LaneWeather
+
+EGO_ID = "ego"
+# moveToXY keepRoute bits: 2 = exact position (keeps the lateral offset), 1 = stay on the route's
+# edges. keepRoute=2 alone lets SUMO map an offset ego onto a side road's internal lane and
+# rewrite its route (seen at the s_curve side-road junction with e_y = +3 m); 3 never does.
+KEEP_ROUTE = 3
+FRICTION_PARAM = "device.friction.frictionCoefficient"
+_SUMO_ERRORS = (libsumo.TraCIException, libsumo.FatalTraCIError, traci.TraCIException, traci.FatalTraCIError)
+_CONTEXT_VARS = (tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION, tc.VAR_TYPE)
+_INSERT_TIMEOUT_S = 60.0
+__all__ = ["EGO_ID", "KEEP_ROUTE", "EgoSample", "SumoBridge", "VehicleSample"]
+
+
+class SumoBridge:
+    """Owner of the SUMO simulation for one episode.
+
+    Parameters
+    ----------
+    config : SumoRoadConfig
+        The scenario's road section.
+    dt_s : float
+        Step length (s); SUMO runs with ``--step-length dt_s``.
+    seed : int
+        SUMO's ``--seed`` and the seed of the draw that decides which vehicles share their friction readings.
+    root : Path, optional
+        Base for relative paths in ``config`` (default: the repository root).
+
+    Use as a context manager (``with SumoBridge(...) as bridge``: starts, then closes), or call ``start`` / ``close``.
+    """
+
+    def __init__(self, config: SumoRoadConfig, dt_s: float, seed: int, *, root: Path | None = None) -> None:
+        if not (math.isfinite(dt_s) and dt_s > 0.0):
+            raise CosimError(f"dt_s: expected a positive step length in seconds, got {dt_s}")
+        if int(seed) != seed or seed < 0:
+            raise CosimError(f"seed: expected a non-negative integer, got {seed}")
+        self._config = config
+        self._dt_s = float(dt_s)
+        self._seed = int(seed)
+        self._root = root
+        self._api: ModuleType | None = None
+        self._inputs: SumoInputs | None = None
+        self._route: RouteGeometry | None = None
+        self._weather: LaneWeather | None = None
+        self._t0_s = 0.0
+        self._last: EgoSample | None = None
+        self._move_pending = False
+        self._s_target_m: float | None = None
+        self._beyond_end = False
+        self._sharing = FrictionSharing(self._seed, config.traffic.friction_device_share)
+
+    # -- lifecycle -------------------------------------------------------------------------------
+    def __enter__(self) -> Self:
+        if self._api is None:
+            self.start()
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None):
+        self.close()
+
+    @property
+    def running(self) -> bool:
+        """Whether the simulation is open."""
+        return self._api is not None
+
+    @property
+    def route(self) -> RouteGeometry:
+        """Geometry of the ego's route (after ``start``)."""
+        if self._route is None:
+            raise CosimError("SumoBridge.route: call start() first")
+        return self._route
+
+    @property
+    def last(self) -> EgoSample:
+        """The latest sample (from ``start`` or ``step``)."""
+        if self._last is None:
+            raise CosimError("SumoBridge.last: call start() first")
+        return self._last
+
+    def start(self) -> EgoSample:
+        """Start SUMO, insert the ego on ``route_id`` and return the sample at t = 0.
+
+        Raises
+        ------
+        CosimError
+            Missing or invalid net/route files, unknown route id or weather edges,
+            a start offset beyond the route, or a simulation already open in this process.
+        """
+        if self._api is not None:
+            raise CosimError("SumoBridge.start: this bridge is already started")
+        inputs = checked_inputs(self._config, self._root)
+        if libsumo.simulation.isLoaded() or traci.isLoaded():
+            raise CosimError(
+                "SumoBridge.start: a SUMO simulation is already open in this process; libsumo is "
+                "process-global, so only one SumoBridge may be open per process (close it, or use another process)"
+            )
+        api = traci if self._config.gui else libsumo
+        try:
+            api.start(sumo_command(self._config, inputs, self._dt_s, self._seed))
+        except _SUMO_ERRORS as exc:
+            _close_quietly(api)
+            raise CosimError(f"road.net: SUMO could not load {inputs.net} with {inputs.routes}: {exc}") from None
+        self._api, self._inputs = api, inputs
+        try:
+            self._setup(api, inputs)
+        except _SUMO_ERRORS as exc:
+            self.close()
+            raise CosimError(f"road: SUMO failed while setting up {inputs.net}: {exc}") from None
+        except BaseException:
+            self.close()
+            raise
+        return self.last
+
+    def close(self) -> None:
+        """Close the simulation (idempotent; errors of a simulation already gone are ignored).
+
+        A ``moveToXY`` not yet executed by a step survives ``libsumo.close()`` in
+        SUMO 1.28 and corrupts the next simulation of the process (its ego is
+        never inserted), so a pending one is flushed with a last step first.
+        """
+        api, self._api = self._api, None
+        if api is None:
+            return
+        if self._move_pending:
+            self._move_pending = False
+            try:
+                api.simulationStep()
+            except _SUMO_ERRORS:
+                pass
+        _close_quietly(api)
+
+    # -- stepping --------------------------------------------------------------------------------
+    def step(self) -> EgoSample:
+        """Advance one step of ``dt_s`` and return the ego's sample.
+
+        Raises
+        ------
+        CosimError
+            If the ego left the network, or SUMO failed (the simulation is then closed).
+        """
+        api = self._require("step")
+        t_next = self.last.t_s + self._dt_s
+        if self._beyond_end:
+            raise self._left_network(t_next)
+        try:
+            assert self._weather is not None
+            self._weather.apply(api.lane, t_next)
+            api.simulationStep()
+            placed_s = self._s_target_m if self._move_pending else None
+            self._move_pending, self._s_target_m = False, None
+            sample = self._sample(api, round(api.simulation.getTime() - self._t0_s, 9), placed_s)
+        except _SUMO_ERRORS as exc:
+            self.close()
+            raise CosimError(f"SUMO failed at t={t_next:.2f} s on {self._net_name()}: {exc}") from None
+        self._last = sample
+        return sample
+
+    def set_lateral(self, e_y_m: float, e_psi_rad: float) -> None:
+        """Place the ego for the next step at lateral offset ``e_y_m`` (> 0 left) and heading error ``e_psi_rad``.
+
+        The pose is computed at s + v·Δt (where the next ``simulationStep`` puts the
+        ego) and written with ``moveToXY(..., keepRoute=3)``; without a call the ego
+        keeps its last lateral offset. If s + v·Δt is past the route's end nothing
+        is moved and the next ``step`` reports the ego leaving the network.
+        """
+        api = self._require("set_lateral")
+        if not (math.isfinite(e_y_m) and math.isfinite(e_psi_rad)):
+            raise CosimError(f"set_lateral: expected finite e_y_m, e_psi_rad, got {e_y_m}, {e_psi_rad}")
+        route = self.route
+        s = self.last.s_m + self._config.ego_speed_mps * self._dt_s
+        if s >= route.length_m:  # the next step would take the ego past the end of its route
+            self._beyond_end = True
+            return
+        x, y = route.offset_point(s, e_y_m)
+        angle_deg = 90.0 - math.degrees(route.heading_at(s) + e_psi_rad)
+        span = route.lane_at(s)
+        lane_index = int(span.lane_id.rsplit("_", 1)[1])
+        try:
+            api.vehicle.moveToXY(EGO_ID, span.edge_id, lane_index, x, y, angle_deg, keepRoute=KEEP_ROUTE)
+            self._move_pending, self._s_target_m = True, s
+        except _SUMO_ERRORS as exc:
+            self.close()
+            msg = f"SUMO failed in moveToXY at t={self.last.t_s:.2f} s on {self._net_name()}: {exc}"
+            raise CosimError(msg) from None
+
+    def surface_friction(self, s_m: float | np.ndarray) -> float | np.ndarray:
+        """True μ of the route lane at arc length(s) ``s_m``, as last written to SUMO (no SUMO call)."""
+        assert self._weather is not None
+        route = self.route
+        mus = np.array([self._weather.current(span.lane_id) for span in route.lanes])
+        s0 = np.array([span.s0_m for span in route.lanes])
+        idx = np.clip(np.searchsorted(s0, s_m, side="right") - 1, 0, len(route.lanes) - 1)
+        out = mus[idx]
+        return float(out) if np.ndim(out) == 0 else out
+
+    # -- internals -------------------------------------------------------------------------------
+    def _require(self, what: str) -> ModuleType:
+        if self._api is None:
+            raise CosimError(f"SumoBridge.{what}: the simulation is not running (start() it; a failed one stays shut)")
+        return self._api
+
+    def _net_name(self) -> str:
+        return str(self._inputs.net) if self._inputs else str(self._config.net)
+
+    def _setup(self, api: ModuleType, inputs: SumoInputs) -> None:
+        cfg = self._config
+        routes = api.route.getIDList()
+        if cfg.route_id not in routes:
+            raise CosimError(
+                f"road.route_id: route {cfg.route_id!r} is not defined in {inputs.routes}; defined: {sorted(routes)}"
+            )
+        edges = tuple(api.route.getEdges(cfg.route_id))
+        self._route = geometry_from_sumo(api.lane, edges)
+        self._weather = LaneWeather.build(cfg.weather, self._route, api)
+        self._weather.apply(api.lane, 0.0)
+        if cfg.traffic.enabled and cfg.traffic.warmup_s > 0.0:
+            for _ in range(int(round(cfg.traffic.warmup_s / self._dt_s))):
+                api.simulationStep()
+        self._insert(api, edges)
+        api.vehicle.subscribeContext(EGO_ID, tc.CMD_GET_VEHICLE_VARIABLE, cfg.traffic.context_radius_m, _CONTEXT_VARS)
+        api.vehicle.addSubscriptionFilterDownstreamDistance(cfg.traffic.context_radius_m)
+        api.vehicle.addSubscriptionFilterUpstreamDistance(0.0)
+        self._t0_s = api.simulation.getTime()
+        self._last = self._sample(api, 0.0)
+
+    def _edge_position(self, s_m: float) -> tuple[int, float]:
+        """(index of the route edge, SUMO lane position) of arc length ``s_m`` on a normal lane."""
+        normal = [span for span in self.route.lanes if not span.internal]
+        for i, span in enumerate(normal):
+            if s_m < span.s1_m:
+                geo = span.s1_m - span.s0_m
+                frac = 0.0 if geo <= 0.0 else max(s_m - span.s0_m, 0.0) / geo
+                return i, min(frac * span.sumo_length_m, max(span.sumo_length_m - 0.1, 0.0))
+        return len(normal) - 1, normal[-1].sumo_length_m
+
+    def _add_on_route(self, api: ModuleType, vid: str, s_m: float, edges: tuple[str, ...], vtype: str, speed: str):
+        i, pos = self._edge_position(s_m)
+        rid = f"{self._config.route_id}@{i}"
+        if rid not in api.route.getIDList():
+            api.route.add(rid, list(edges[i:]))
+        api.vehicle.add(vid, rid, typeID=vtype, depart="now", departPos=f"{pos:.4f}", departSpeed=speed)
+
+    def _insert(self, api: ModuleType, edges: tuple[str, ...]) -> None:
+        cfg, route = self._config, self.route
+        s0 = cfg.start_offset_m
+        if s0 > route.length_m - 1.0:
+            raise CosimError(
+                f"road.start_offset_m: {s0} m is beyond route {cfg.route_id!r} of {self._net_name()} "
+                f"({route.length_m:.1f} m long)"
+            )
+        types = api.vehicletype.getIDList()
+        self._add_on_route(api, EGO_ID, s0, edges, "ego" if "ego" in types else "DEFAULT_VEHTYPE",
+                           repr(cfg.ego_speed_mps))
+        api.vehicle.setSpeedMode(EGO_ID, 0)
+        api.vehicle.setLaneChangeMode(EGO_ID, 0)
+        api.vehicle.setSpeed(EGO_ID, cfg.ego_speed_mps)
+        ahead = []
+        if cfg.traffic.enabled:
+            bg = "bg_car" if "bg_car" in types else next(
+                (t for t in types if t != "ego" and not t.startswith("DEFAULT_")), "DEFAULT_VEHTYPE")
+            for k in range(1, cfg.traffic.vehicles_ahead + 1):
+                s = s0 + k * cfg.traffic.ahead_spacing_m
+                if s < route.length_m - 10.0:
+                    ahead.append(f"ahead.{k}")
+                    self._add_on_route(api, ahead[-1], s, edges, bg, "max")
+        for _ in range(int(round(_INSERT_TIMEOUT_S / self._dt_s))):
+            api.simulationStep()
+            if EGO_ID in api.vehicle.getIDList():
+                break
+        else:
+            raise CosimError(f"road.start_offset_m: the ego could not be inserted at s={s0} m within "
+                             f"{_INSERT_TIMEOUT_S:.0f} s (the road there stays occupied)")
+        pending = set(api.simulation.getPendingVehicles())
+        for vid in ahead:  # one not inserted by now would appear later behind the ego: drop it
+            if vid in pending:
+                api.vehicle.remove(vid)
+
+    def _s_of(self, lane_id: str, lane_pos_m: float, x_m: float, y_m: float) -> float:
+        s = self.route.s_of(lane_id, lane_pos_m)
+        if s is None:  # off the lanes (|e_y| beyond the lane) or on another edge: project near the last s
+            hint = self._last.s_m + self._config.ego_speed_mps * self._dt_s if self._last else None
+            s, _ = self.route.project(x_m, y_m, s_hint_m=hint)
+        return s
+
+    def _left_network(self, t_s: float) -> CosimError:
+        last_s = self._last.s_m if self._last else self._config.start_offset_m
+        return CosimError(
+            f"ego left the network at t={t_s:.2f} s after s={last_s:.1f} m: route {self._config.route_id!r} "
+            f"of {self._net_name()} is {self.route.length_m:.1f} m long (start_offset_m + "
+            f"ego_speed_mps × duration must stay within it)"
+        )
+
+    def _sample(self, api: ModuleType, t_s: float, placed_s: float | None = None) -> EgoSample:
+        """Read the ego and its context; ``placed_s`` is the arc length ``set_lateral`` placed it at."""
+        res = api.vehicle.getContextSubscriptionResults(EGO_ID)
+        ego = res.get(EGO_ID)
+        if ego is None:
+            if EGO_ID not in api.vehicle.getIDList():
+                raise self._left_network(t_s)
+            v = api.vehicle
+            ego = {tc.VAR_POSITION: v.getPosition(EGO_ID), tc.VAR_SPEED: v.getSpeed(EGO_ID),
+                   tc.VAR_LANE_ID: v.getLaneID(EGO_ID), tc.VAR_LANEPOSITION: v.getLanePosition(EGO_ID)}
+        x, y = ego[tc.VAR_POSITION]
+        # where set_lateral placed the ego, s is exact; SUMO's lane position of an offset point
+        # on a chord polyline would add ±1 % ripple and drift (s_{k+1} = s_k + v·Δt exactly)
+        s = placed_s if placed_s is not None else self._s_of(ego[tc.VAR_LANE_ID], ego[tc.VAR_LANEPOSITION], x, y)
+        route = self.route
+        span = route.lane_at(s)
+        # the filters act from the first step after subscribing; the results at t = 0 are unfiltered
+        radius = self._config.traffic.context_radius_m
+        traffic = sorted(
+            (vs for vs in (self._vehicle(api, vid, vals, s) for vid, vals in res.items() if vid != EGO_ID)
+             if 0.0 <= vs.distance_ahead_m <= radius),
+            key=lambda vs: vs.distance_ahead_m,
+        )
+        return EgoSample(
+            t_s=t_s, s_m=s, x_m=x, y_m=y, speed_mps=ego[tc.VAR_SPEED],
+            road_heading_rad=route.heading_at(s), road_kappa_per_m=route.kappa_at(s),
+            edge_id=span.edge_id, lane_id=span.lane_id, friction=api.lane.getFriction(span.lane_id),
+            traffic=tuple(traffic),
+        )
+
+    def _vehicle(self, api: ModuleType, vid: str, vals: dict, ego_s: float) -> VehicleSample:
+        x, y = vals[tc.VAR_POSITION]
+        s = self.route.s_of(vals[tc.VAR_LANE_ID], vals[tc.VAR_LANEPOSITION])
+        if s is None:
+            s, _ = self.route.project(x, y)
+        reading = None
+        if self._sharing.shares(api.vehicletype, vid, vals[tc.VAR_TYPE]):
+            try:
+                reading = float(api.vehicle.getParameter(vid, FRICTION_PARAM))
+            except (*_SUMO_ERRORS, ValueError):
+                reading = None
+        return VehicleSample(vid, s, s - ego_s, x, y, vals[tc.VAR_SPEED], vals[tc.VAR_LANE_ID], reading)
+
+
+def _close_quietly(api: ModuleType) -> None:
+    try:
+        api.close()
+    except _SUMO_ERRORS:
+        pass

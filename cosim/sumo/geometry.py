@@ -1,0 +1,279 @@
+"""One polyline for the whole ego route, with arc length, heading and smoothed curvature.
+
+The route polyline concatenates the shapes of the route's lanes *and* the
+internal junction lanes between them, so the arc length s is continuous along
+everything the vehicle drives over. Curvature is the derivative of the heading:
+the headings of the polyline segments, sampled at segment midpoints (segments
+longer than the window are subdivided so that a window is never empty; shorter
+ones are not, since a chord's heading is exact only at its midpoint), are
+fitted by a least-squares line over a window of ±``half_window_m``; its slope
+is κ, its value the smoothed heading. On a chord polyline of a circle the chord
+headings lie exactly on θ = θ0 + κ s at the chord midpoints, so the fit is
+unbiased on arcs and exact on clothoids (θ quadratic in s, symmetric window).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from cosim.errors import CosimError
+
+_DUPLICATE_TOL_M = 1e-6
+
+
+class LaneApi(Protocol):
+    """The part of the libsumo/traci ``lane`` domain the builder reads."""
+
+    def getShape(self, laneID: str) -> Sequence[tuple[float, float]]: ...
+    def getLength(self, laneID: str) -> float: ...
+    def getLinks(self, laneID: str) -> Sequence[tuple]: ...
+    def getEdgeID(self, laneID: str) -> str: ...
+
+
+@dataclass(frozen=True)
+class LaneSpan:
+    """A lane of the route and the arc-length interval [s0_m, s1_m] it covers."""
+
+    lane_id: str
+    edge_id: str
+    s0_m: float
+    s1_m: float
+    sumo_length_m: float  # SUMO's lane length (lane positions are measured in it)
+
+    @property
+    def internal(self) -> bool:
+        """Whether this is an internal junction lane."""
+        return self.lane_id.startswith(":")
+
+
+@dataclass(frozen=True, eq=False)
+class RouteGeometry:
+    """Route polyline with s, smoothed heading ψ(s) and curvature κ(s).
+
+    Attributes
+    ----------
+    points_m : ndarray, shape (n, 2)
+        Polyline vertices x, y (m), consecutive duplicates removed.
+    s_m : ndarray, shape (n,)
+        Arc length at the vertices (m), s_m[0] = 0.
+    lanes : tuple of LaneSpan
+        Lanes in driving order with their s intervals.
+    grid_step_m : float
+        Spacing of the uniform grid on which κ and ψ are tabulated.
+    kappa_grid_per_m, heading_grid_rad : ndarray
+        κ (1/m, > 0 turning left) and ψ (rad, from +x counter-clockwise) at s = k·grid_step_m.
+    """
+
+    points_m: np.ndarray
+    s_m: np.ndarray
+    lanes: tuple[LaneSpan, ...]
+    grid_step_m: float
+    kappa_grid_per_m: np.ndarray
+    heading_grid_rad: np.ndarray
+    _lane_index: dict[str, int] = field(repr=False)
+    _lane_s0: np.ndarray = field(repr=False)
+    _grid_s: np.ndarray = field(repr=False)
+
+    @property
+    def length_m(self) -> float:
+        """Total route length (m)."""
+        return float(self.s_m[-1])
+
+    @property
+    def grid_s_m(self) -> np.ndarray:
+        """Arc length of the κ/ψ grid points (m)."""
+        return self._grid_s
+
+    def _grid_value(self, table: np.ndarray, s_m: float | np.ndarray) -> float | np.ndarray:
+        if isinstance(s_m, float | int):  # scalar fast path (the per-step calls): O(1) index
+            u = min(max(s_m / self.grid_step_m, 0.0), table.size - 1.0)
+            i = min(int(u), table.size - 2)
+            return float(table[i] + (u - i) * (table[i + 1] - table[i]))
+        return np.interp(s_m, self._grid_s, table)
+
+    def kappa_at(self, s_m: float | np.ndarray) -> float | np.ndarray:
+        """Smoothed curvature κ(s) (1/m), linear between grid points, held beyond the ends."""
+        return self._grid_value(self.kappa_grid_per_m, s_m)
+
+    def preview(self, s0_m: float, n: int, ds_m: float) -> np.ndarray:
+        """κ at s0, s0+ds, ..., s0+(n-1)·ds (1/m), e.g. ``ds_m = v_x·Δt`` for an MPC horizon."""
+        return np.interp(s0_m + ds_m * np.arange(n), self._grid_s, self.kappa_grid_per_m)
+
+    def heading_at(self, s_m: float | np.ndarray) -> float | np.ndarray:
+        """Smoothed road heading ψ(s) (rad, from +x counter-clockwise, unwrapped)."""
+        return self._grid_value(self.heading_grid_rad, s_m)
+
+    def position_at(self, s_m: float | np.ndarray) -> np.ndarray:
+        """Point on the polyline at arc length s: shape (2,) or (m, 2) (m)."""
+        if isinstance(s_m, float | int):
+            j = min(max(int(np.searchsorted(self.s_m, s_m, side="right")) - 1, 0), self.s_m.size - 2)
+            seg = self.s_m[j + 1] - self.s_m[j]
+            w = 0.0 if seg <= 0.0 else min(max((s_m - self.s_m[j]) / seg, 0.0), 1.0)
+            return self.points_m[j] + w * (self.points_m[j + 1] - self.points_m[j])
+        x = np.interp(s_m, self.s_m, self.points_m[:, 0])
+        y = np.interp(s_m, self.s_m, self.points_m[:, 1])
+        return np.stack([x, y], axis=-1)
+
+    def offset_point(self, s_m: float, e_y_m: float) -> tuple[float, float]:
+        """The point ``e_y_m`` to the left of the road (along the normal of ψ(s)) at s: (x, y) in m."""
+        psi = float(self.heading_at(s_m))
+        p = self.position_at(float(s_m))
+        return float(p[0]) - e_y_m * math.sin(psi), float(p[1]) + e_y_m * math.cos(psi)
+
+    def lane_at(self, s_m: float) -> LaneSpan:
+        """The lane covering s (the later one at a shared boundary; clamped to the route)."""
+        i = int(np.searchsorted(self._lane_s0, s_m, side="right")) - 1
+        i = min(max(i, 0), len(self.lanes) - 1)
+        # skip zero-length internal lanes: a vehicle is never placed on them
+        while i > 0 and self.lanes[i].s1_m - self.lanes[i].s0_m <= 0.0:
+            i -= 1
+        return self.lanes[i]
+
+    def s_of(self, lane_id: str, lane_pos_m: float) -> float | None:
+        """Arc length of a SUMO lane position, or None if the lane is not on the route."""
+        i = self._lane_index.get(lane_id)
+        if i is None:
+            return None
+        span = self.lanes[i]
+        if span.sumo_length_m <= 0.0:
+            return span.s0_m
+        return span.s0_m + lane_pos_m * (span.s1_m - span.s0_m) / span.sumo_length_m
+
+    def project(self, x_m: float, y_m: float, s_hint_m: float | None = None, window_m: float = 30.0):
+        """Nearest point of the polyline: (s, signed lateral offset, > 0 left of the road) in m.
+
+        With ``s_hint_m`` only the vertices within ``window_m`` of it are searched (fast path).
+        """
+        lo, hi = 0, self.s_m.size
+        if s_hint_m is not None:
+            lo = max(int(np.searchsorted(self.s_m, s_hint_m - window_m)) - 1, 0)
+            hi = min(int(np.searchsorted(self.s_m, s_hint_m + window_m)) + 1, self.s_m.size)
+            hi = max(hi, lo + 2)
+        p0, p1 = self.points_m[lo : hi - 1], self.points_m[lo + 1 : hi]
+        d = p1 - p0
+        seg_len2 = np.einsum("ij,ij->i", d, d)
+        q = np.array([x_m, y_m])
+        rel = q - p0
+        t = np.clip(np.einsum("ij,ij->i", rel, d) / np.where(seg_len2 > 0, seg_len2, 1.0), 0.0, 1.0)
+        off = q - (p0 + t[:, None] * d)
+        dist2 = np.einsum("ij,ij->i", off, off)
+        j = int(np.argmin(dist2))
+        s = float(self.s_m[lo + j] + t[j] * np.sqrt(seg_len2[j]))
+        cross = d[j, 0] * rel[j, 1] - d[j, 1] * rel[j, 0]
+        return s, float(np.copysign(np.sqrt(dist2[j]), cross))
+
+
+def _fit_heading(points: np.ndarray, s: np.ndarray, grid: np.ndarray, half_window_m: float):
+    """Windowed least-squares line through segment headings → (κ, ψ) on ``grid``."""
+    d = np.diff(points, axis=0)
+    seg_len = np.hypot(d[:, 0], d[:, 1])
+    theta = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    # long (straight) segments: one sample per half_window/2, so that every window has samples
+    n_sub = np.maximum(np.floor(seg_len / (0.5 * half_window_m)).astype(int), 1)
+    rep = np.repeat(np.arange(seg_len.size), n_sub)
+    k = np.arange(rep.size) - np.repeat(np.cumsum(n_sub) - n_sub, n_sub)
+    u = s[:-1][rep] + (k + 0.5) * (seg_len / n_sub)[rep]
+    th = theta[rep]
+    c = np.concatenate([[0.0], np.cumsum(np.ones_like(u))])
+    su = np.concatenate([[0.0], np.cumsum(u)])
+    suu = np.concatenate([[0.0], np.cumsum(u * u)])
+    st = np.concatenate([[0.0], np.cumsum(th)])
+    sut = np.concatenate([[0.0], np.cumsum(u * th)])
+    lo = np.searchsorted(u, grid - half_window_m, side="left")
+    hi = np.searchsorted(u, grid + half_window_m, side="right")
+    # at the ends keep at least three samples so that the slope is defined
+    lo = np.minimum(lo, np.maximum(u.size - 3, 0))
+    hi = np.maximum(hi, np.minimum(lo + 3, u.size))
+    n = c[hi] - c[lo]
+    mu = (su[hi] - su[lo]) / n
+    mt = (st[hi] - st[lo]) / n
+    var = (suu[hi] - suu[lo]) / n - mu * mu
+    cov = (sut[hi] - sut[lo]) / n - mu * mt
+    kappa = np.where(var > 1e-12, cov / np.where(var > 1e-12, var, 1.0), 0.0)
+    heading = mt + kappa * (grid - mu)
+    return kappa, heading
+
+
+def build_route_geometry(
+    shapes: Sequence[tuple[str, str, Sequence[tuple[float, float]], float]],
+    *,
+    grid_step_m: float = 0.25,
+    half_window_m: float = 3.0,
+) -> RouteGeometry:
+    """Build the route geometry from lanes in driving order.
+
+    Parameters
+    ----------
+    shapes : sequence of (lane_id, edge_id, shape, sumo_length_m)
+        Lane shapes as SUMO reports them (x, y in m); consecutive shapes share end points.
+    grid_step_m : float
+        Tabulation step of κ(s) and ψ(s) (m).
+    half_window_m : float
+        Half width of the heading-fit window (m); transitions are smeared by about this much.
+    """
+    pts: list[tuple[float, float]] = []
+    bounds: list[tuple[int, int]] = []
+    for _, _, shape, _ in shapes:
+        start = max(len(pts) - 1, 0)
+        for p in shape:
+            if not pts or np.hypot(p[0] - pts[-1][0], p[1] - pts[-1][1]) > _DUPLICATE_TOL_M:
+                pts.append((float(p[0]), float(p[1])))
+        bounds.append((start, len(pts) - 1))
+    points = np.asarray(pts, dtype=float)
+    if points.shape[0] < 2:
+        raise CosimError("route geometry: the route's lanes have fewer than two distinct shape points")
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+    spans = tuple(
+        LaneSpan(lane_id, edge_id, float(s[a]), float(s[b]), float(length))
+        for (lane_id, edge_id, _, length), (a, b) in zip(shapes, bounds, strict=True)
+    )
+    grid = np.arange(int(np.floor(s[-1] / grid_step_m)) + 1) * grid_step_m
+    kappa, heading = _fit_heading(points, s, grid, half_window_m)
+    return RouteGeometry(
+        points_m=points,
+        s_m=s,
+        lanes=spans,
+        grid_step_m=grid_step_m,
+        kappa_grid_per_m=kappa,
+        heading_grid_rad=heading,
+        _lane_index={span.lane_id: i for i, span in enumerate(spans)},
+        _lane_s0=np.array([span.s0_m for span in spans]),
+        _grid_s=grid,
+    )
+
+
+def route_lanes(lane_api: LaneApi, edges: Sequence[str], lane_index: int = 0) -> list[str]:
+    """Lane ids along ``edges``, with the internal junction lanes between them.
+
+    Raises
+    ------
+    CosimError
+        If two consecutive route edges are not connected.
+    """
+    lanes = [f"{edges[0]}_{lane_index}"]
+    for nxt in edges[1:]:
+        current = lanes[-1]
+        link = next((lk for lk in lane_api.getLinks(current) if lane_api.getEdgeID(lk[0]) == nxt), None)
+        if link is None:
+            raise CosimError(f"road.route_id: route edge {lane_api.getEdgeID(current)!r} has no connection to {nxt!r}")
+        target, via = link[0], link[4]
+        while via and via.startswith(":"):
+            lanes.append(via)
+            follow = [lk for lk in lane_api.getLinks(via) if lk[0] == target or lk[0].startswith(":")]
+            if not follow:
+                break
+            via = follow[0][0] if follow[0][0].startswith(":") else ""
+        lanes.append(target)
+    return lanes
+
+
+def geometry_from_sumo(lane_api: LaneApi, edges: Sequence[str], lane_index: int = 0, **kwargs) -> RouteGeometry:
+    """Read lane shapes of a route from a running simulation and build its geometry (see build_route_geometry)."""
+    lanes = route_lanes(lane_api, edges, lane_index)
+    shapes = [(lane, lane_api.getEdgeID(lane), lane_api.getShape(lane), lane_api.getLength(lane)) for lane in lanes]
+    return build_route_geometry(shapes, **kwargs)

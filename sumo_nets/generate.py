@@ -1,0 +1,361 @@
+"""Plain-XML SUMO sources for the project's nets, generated from road segments.
+
+Plain SUMO XML has no clothoid, so the road is described here as a sequence of
+segments (straight, clothoid κ0→κ1, circular arc) and sampled into dense shape
+points (≈1 m apart) by integrating the heading θ(s) = θ0 + ∫κ ds and the
+position (x, y) = ∫(cos θ, sin θ) ds. netconvert (``build.py``) then turns the
+sources into ``*.net.xml`` with ``--precision 4``.
+
+Edges are split only on straight pieces, so the junctions (priority,
+straight-through) and their internal lanes stay on straights and do not
+disturb the curvature of the arcs and clothoids. Every edge has one lane with
+``spreadType="center"``: the lane centre line *is* the generated centre line, so
+the analytic curvature profile written beside each net applies to the lane.
+
+Run ``python sumo_nets/build.py`` rather than this module.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+SAMPLE_SPACING_M = 1.0
+_FINE_STEP_M = 0.01  # position integration step inside curved segments
+
+
+@dataclass(frozen=True)
+class Straight:
+    """A straight piece of ``length_m``."""
+
+    length_m: float
+
+    def curvature_bounds(self) -> tuple[float, float]:
+        """Curvature at start and end (1/m)."""
+        return 0.0, 0.0
+
+    @property
+    def curved(self) -> bool:
+        """Whether the piece needs dense shape points."""
+        return False
+
+
+@dataclass(frozen=True)
+class Clothoid:
+    """A clothoid (Euler spiral) of ``length_m``, curvature linear from ``kappa0_per_m`` to ``kappa1_per_m``."""
+
+    length_m: float
+    kappa0_per_m: float
+    kappa1_per_m: float
+
+    def curvature_bounds(self) -> tuple[float, float]:
+        """Curvature at start and end (1/m)."""
+        return self.kappa0_per_m, self.kappa1_per_m
+
+    @property
+    def curved(self) -> bool:
+        """Whether the piece needs dense shape points."""
+        return True
+
+
+@dataclass(frozen=True)
+class Arc:
+    """A circular arc of signed ``radius_m`` (> 0 turns left) through ``angle_deg`` (> 0)."""
+
+    radius_m: float
+    angle_deg: float
+
+    @property
+    def length_m(self) -> float:
+        """Arc length (m)."""
+        return abs(self.radius_m) * math.radians(self.angle_deg)
+
+    def curvature_bounds(self) -> tuple[float, float]:
+        """Curvature at start and end (1/m)."""
+        return 1.0 / self.radius_m, 1.0 / self.radius_m
+
+    @property
+    def curved(self) -> bool:
+        """Whether the piece needs dense shape points."""
+        return True
+
+
+Segment = Straight | Clothoid | Arc
+
+
+@dataclass(frozen=True)
+class EdgeSpec:
+    """One SUMO edge: an id and its segments; it must start and end on a straight piece."""
+
+    edge_id: str
+    segments: tuple[Segment, ...]
+
+
+@dataclass(frozen=True)
+class FlowSpec:
+    """A background-vehicle flow on ``ego_route``."""
+
+    flow_id: str
+    vtype: str
+    vehs_per_hour: float
+
+
+@dataclass(frozen=True)
+class SideRoad:
+    """A straight minor road of ``length_m`` joining the main road at boundary node ``node_index``.
+
+    ``angle_deg`` is the direction of travel on the side road relative to the main
+    road's heading at that node (-90: it drives rightwards, i.e. joins from the
+    left). It gives the junction a real
+    shape, so the main road's internal lane there has a length.
+    """
+
+    edge_id: str
+    node_index: int
+    length_m: float = 100.0
+    angle_deg: float = -90.0
+
+
+@dataclass(frozen=True)
+class NetSpec:
+    """A one-way, one-lane road made of edges, with its background flows and minor side roads."""
+
+    name: str
+    edges: tuple[EdgeSpec, ...]
+    flows: tuple[FlowSpec, ...]
+    side_roads: tuple[SideRoad, ...] = ()
+    speed_limit_mps: float = 22.22
+    lane_width_m: float = 3.5
+
+
+@dataclass(frozen=True)
+class SampledEdge:
+    """Shape points of one edge and the analytic curvature pieces along it."""
+
+    edge_id: str
+    points: np.ndarray  # (n, 2) x, y in m
+    pieces: tuple[dict, ...]  # {kind, s0_m, s1_m, kappa0_per_m, kappa1_per_m}, s from the route start
+
+
+def _heading(seg: Segment, theta0: float, s: np.ndarray) -> np.ndarray:
+    """θ(s) inside ``seg`` for local arc length ``s`` (rad)."""
+    k0, k1 = seg.curvature_bounds()
+    return theta0 + k0 * s + (k1 - k0) * s**2 / (2.0 * seg.length_m)
+
+
+def _integrate(seg: Segment, x0: float, y0: float, theta0: float) -> tuple[np.ndarray, float]:
+    """Sample ``seg`` every ≈``SAMPLE_SPACING_M``; returns points after the start point and the end heading."""
+    length = seg.length_m
+    if not seg.curved:
+        end = np.array([[x0 + length * math.cos(theta0), y0 + length * math.sin(theta0)]])
+        return end, theta0
+    n_fine = max(int(math.ceil(length / _FINE_STEP_M)), 2)
+    s_fine = np.linspace(0.0, length, n_fine + 1)
+    th = _heading(seg, theta0, s_fine)
+    h = s_fine[1] - s_fine[0]
+    # cumulative trapezoid of (cos θ, sin θ): error O(h² κ²) ≪ the 0.1 mm output precision
+    dx = np.concatenate([[0.0], np.cumsum(0.5 * h * (np.cos(th[1:]) + np.cos(th[:-1])))])
+    dy = np.concatenate([[0.0], np.cumsum(0.5 * h * (np.sin(th[1:]) + np.sin(th[:-1])))])
+    n_out = max(int(math.ceil(length / SAMPLE_SPACING_M)), 1)
+    idx = np.round(np.linspace(0, n_fine, n_out + 1)).astype(int)[1:]
+    pts = np.column_stack([x0 + dx[idx], y0 + dy[idx]])
+    return pts, float(th[-1])
+
+
+def sample_net(spec: NetSpec) -> tuple[SampledEdge, ...]:
+    """Integrate all edges of ``spec`` from (0, 0) heading east.
+
+    Returns
+    -------
+    tuple of SampledEdge
+        Dense shape points per edge (first point = start node) and the analytic
+        curvature pieces with arc length measured from the route start.
+    """
+    x, y, theta, s = 0.0, 0.0, 0.0, 0.0
+    out = []
+    for edge in spec.edges:
+        if not isinstance(edge.segments[0], Straight) or not isinstance(edge.segments[-1], Straight):
+            raise ValueError(f"edge {edge.edge_id}: must start and end with a Straight (junctions on straights)")
+        pts = [np.array([[x, y]])]
+        pieces = []
+        for seg in edge.segments:
+            seg_pts, theta = _integrate(seg, x, y, theta)
+            pts.append(seg_pts)
+            x, y = float(seg_pts[-1, 0]), float(seg_pts[-1, 1])
+            k0, k1 = seg.curvature_bounds()
+            kind = type(seg).__name__.lower()
+            pieces.append({"kind": kind, "s0_m": s, "s1_m": s + seg.length_m, "kappa0_per_m": k0, "kappa1_per_m": k1})
+            s += seg.length_m
+        out.append(SampledEdge(edge.edge_id, np.vstack(pts), tuple(pieces)))
+    return tuple(out)
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.4f}"
+
+
+def _side_start(side: SideRoad, edges: tuple[SampledEdge, ...]) -> np.ndarray:
+    """Far end of a side road: from its junction node, against the side road's direction."""
+    node = edges[side.node_index - 1].points[-1]
+    before = edges[side.node_index - 1].points[-2]
+    heading = math.atan2(node[1] - before[1], node[0] - before[0])
+    into = heading + math.radians(side.angle_deg)  # direction of travel into the junction
+    return node - side.length_m * np.array([math.cos(into), math.sin(into)])
+
+
+def nodes_xml(spec: NetSpec, edges: tuple[SampledEdge, ...]) -> str:
+    """The ``*.nod.xml`` text: one priority node at each edge boundary, one per side-road end."""
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<nodes>"]
+    ends = [edges[0].points[0]] + [e.points[-1] for e in edges]
+    for i, p in enumerate(ends):
+        lines.append(f'    <node id="n{i}" x="{_fmt(p[0])}" y="{_fmt(p[1])}" type="priority"/>')
+    for side in spec.side_roads:
+        p = _side_start(side, edges)
+        lines.append(f'    <node id="{side.edge_id}_end" x="{_fmt(p[0])}" y="{_fmt(p[1])}" type="priority"/>')
+    lines.append("</nodes>")
+    return "\n".join(lines) + "\n"
+
+
+def edges_xml(spec: NetSpec, edges: tuple[SampledEdge, ...]) -> str:
+    """The ``*.edg.xml`` text with dense shapes (one lane, centre spread); the main road has priority."""
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<edges>"]
+    common = f'numLanes="1" speed="{spec.speed_limit_mps}" width="{spec.lane_width_m}" spreadType="center"'
+    for i, e in enumerate(edges):
+        shape = " ".join(f"{_fmt(p[0])},{_fmt(p[1])}" for p in e.points)
+        lines.append(f'    <edge id="{e.edge_id}" from="n{i}" to="n{i + 1}" priority="2" {common} shape="{shape}"/>')
+    for side in spec.side_roads:
+        lines.append(
+            f'    <edge id="{side.edge_id}" from="{side.edge_id}_end" to="n{side.node_index}" priority="1" {common}/>'
+        )
+    lines.append("</edges>")
+    return "\n".join(lines) + "\n"
+
+
+# Background vehicles are always faster than the ego (15 m/s, speed mode 0, which
+# would otherwise run into them): speedFactor ≥ 0.75 of the 22.22 m/s limit.
+_VTYPES = """    <vType id="ego" vClass="passenger" length="4.5" width="1.8" maxSpeed="50" accel="5" decel="9"
+           sigma="0"/>
+    <vType id="bg_car" vClass="passenger" length="4.5" width="1.8" maxSpeed="40" speedFactor="normc(0.9,0.05,0.75,1.0)">
+        <param key="has.friction.device" value="true"/>
+    </vType>
+    <vType id="bg_truck" vClass="truck" length="12" width="2.5" maxSpeed="20" speedFactor="normc(0.85,0.05,0.75,1.0)">
+        <param key="has.friction.device" value="true"/>
+    </vType>
+"""
+
+
+def routes_xml(spec: NetSpec) -> str:
+    """The ``*.rou.xml`` text: vTypes and the route ``ego_route`` over all edges."""
+    route_edges = " ".join(e.edge_id for e in spec.edges)
+    return (
+        '<?xml version="1.0" encoding="UTF-8"?>\n<routes>\n'
+        + _VTYPES
+        + f'    <route id="ego_route" edges="{route_edges}"/>\n</routes>\n'
+    )
+
+
+def flows_xml(spec: NetSpec) -> str:
+    """The ``*.flows.rou.xml`` text: background flows on ``ego_route`` (loaded only when traffic flows are on)."""
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<routes>"]
+    for f in spec.flows:
+        lines.append(
+            f'    <flow id="{f.flow_id}" type="{f.vtype}" route="ego_route" begin="0" end="86400" '
+            f'vehsPerHour="{f.vehs_per_hour}" departLane="best" departSpeed="max"/>'
+        )
+    lines.append("</routes>")
+    return "\n".join(lines) + "\n"
+
+
+def profile_json(spec: NetSpec, edges: tuple[SampledEdge, ...]) -> str:
+    """Analytic curvature profile: pieces (s0, s1, κ0, κ1; linear in s) and edge spans, for tests."""
+    pieces = [p for e in edges for p in e.pieces]
+    spans = []
+    for e in edges:
+        spans.append({"edge_id": e.edge_id, "s0_m": e.pieces[0]["s0_m"], "s1_m": e.pieces[-1]["s1_m"]})
+    doc = {
+        "net": spec.name,
+        "note": "kappa linear in s within each piece; s along the generated centre line from the route start",
+        "length_m": pieces[-1]["s1_m"],
+        "pieces": pieces,
+        "edges": spans,
+    }
+    return json.dumps(doc, indent=1) + "\n"
+
+
+def _flows(scale: float = 1.0) -> tuple[FlowSpec, ...]:
+    return (FlowSpec("bg_cars", "bg_car", 600 * scale), FlowSpec("bg_trucks", "bg_truck", 120 * scale))
+
+
+def net_specs() -> tuple[NetSpec, ...]:
+    """The project's nets: ``straight``, ``wet_curve`` and ``s_curve``."""
+    straight = NetSpec(
+        "straight",
+        (EdgeSpec("road_a", (Straight(3250.0),)), EdgeSpec("road_b", (Straight(3250.0),))),
+        _flows(),
+    )
+    k60 = 1.0 / 60.0
+    wet_curve = NetSpec(
+        "wet_curve",
+        (
+            EdgeSpec("approach", (Straight(280.0),)),
+            EdgeSpec(
+                "curve",
+                (Straight(20.0), Clothoid(60.0, 0.0, k60), Arc(60.0, 90.0), Clothoid(60.0, k60, 0.0), Straight(20.0)),
+            ),
+            EdgeSpec("exit", (Straight(1200.0),)),
+        ),
+        _flows(),
+    )
+    k150, k80, k200 = 1.0 / 150.0, -1.0 / 80.0, 1.0 / 200.0
+    s_curve = NetSpec(
+        "s_curve",
+        (
+            EdgeSpec("approach", (Straight(200.0),)),
+            EdgeSpec(
+                "bend_s",  # S-bend: left R=150, reversing clothoid, right R=80
+                (
+                    Straight(20.0),
+                    Clothoid(50.0, 0.0, k150),
+                    Arc(150.0, 40.0),
+                    Clothoid(70.0, k150, k80),
+                    Arc(-80.0, 60.0),
+                    Clothoid(40.0, k80, 0.0),
+                    Straight(20.0),
+                ),
+            ),
+            EdgeSpec("middle", (Straight(150.0),)),
+            EdgeSpec("bend_wide", (Straight(20.0), Clothoid(50.0, 0.0, k200), Arc(200.0, 35.0),
+                                   Clothoid(50.0, k200, 0.0), Straight(20.0))),
+            EdgeSpec("exit", (Straight(800.0),)),
+        ),
+        _flows(),
+        side_roads=(SideRoad("side_road", node_index=3),),
+    )
+    return straight, wet_curve, s_curve
+
+
+def write_sources(out_dir: Path) -> list[Path]:
+    """Write every net's XML sources and curvature profile into ``out_dir``; returns the ``*.edg.xml`` paths."""
+    written = []
+    for spec in net_specs():
+        edges = sample_net(spec)
+        files = {
+            f"{spec.name}.nod.xml": nodes_xml(spec, edges),
+            f"{spec.name}.edg.xml": edges_xml(spec, edges),
+            f"{spec.name}.rou.xml": routes_xml(spec),
+            f"{spec.name}.flows.rou.xml": flows_xml(spec),
+            f"{spec.name}.profile.json": profile_json(spec, edges),
+        }
+        for name, text in files.items():
+            (out_dir / name).write_text(text, encoding="utf-8")
+        written.append(out_dir / f"{spec.name}.edg.xml")
+    return written
+
+
+if __name__ == "__main__":
+    for p in write_sources(Path(__file__).resolve().parent):
+        print(p)
