@@ -42,7 +42,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from cosim.runs import default_run_dir, metrics_table, write_run
     from cosim.scenario import load_scenario
 
-    scenario = load_scenario(args.scenario, args.set)
+    overrides = [*args.set, "road.gui=true"] if args.gui else args.set
+    scenario = load_scenario(args.scenario, overrides)
     out = Path(args.out) if args.out else default_run_dir(scenario)
     results = []
     specs = scenario.episodes()
@@ -105,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", default=None, help="run folder (default runs/<scenario>-<hash>)")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override a scenario field, e.g. --set controller.kind=mpc (repeatable)")
+    run.add_argument("--gui", action="store_true", help="show the run in sumo-gui (TraCI; SUMO roads only)")
     run.set_defaults(func=_cmd_run)
 
     rep = sub.add_parser("reproduce", help="the paper's Tables 2-5 and Fig. 1 as degenerate scenarios")

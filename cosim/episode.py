@@ -25,6 +25,7 @@ class EpisodeResult:
     trace: dict[str, np.ndarray]
     metrics: dict[str, Any]
     error: str | None = None
+    route_xy: np.ndarray | None = None  # the road's polyline, for the map plot
 
 
 class TraceRecorder:
@@ -84,9 +85,10 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec) -> EpisodeResult:
         error = str(exc)
     finally:
         road.close()
+    route_xy = road.route_xy()
     rec.record(k, {"t": k * scenario.dt_s, **dict(zip(STATE_COLUMNS, x, strict=True))})
     trace = rec.result()
     e_y = trace["e_y"][1:]
     delta = trace["delta"][:-1] if "delta" in trace else np.zeros(0)
     metrics = episode_metrics(e_y, delta) if len(e_y) else {}
-    return EpisodeResult(spec, trace, metrics, error)
+    return EpisodeResult(spec, trace, metrics, error, route_xy)

@@ -12,7 +12,8 @@ import numpy as np  # noqa: E402
 
 
 def _varies(results, key: str) -> bool:
-    vals = np.concatenate([r.trace[key] for r in results if key in r.trace]) if results else np.zeros(0)
+    arrays = [r.trace[key] for r in results if key in r.trace]
+    vals = np.concatenate(arrays) if arrays else np.zeros(0)
     vals = vals[np.isfinite(vals)]
     return len(vals) > 0 and float(vals.max() - vals.min()) > 0
 
@@ -83,6 +84,44 @@ def plot_ablation_chart(rows: list[dict], path: Path) -> None:
         ax.set_xticks(x, scenarios, fontsize=8, rotation=15)
         ax.grid(alpha=0.3, axis="y")
     axes[0].legend(fontsize=7, ncol=min(len(variants), 4))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, metadata={"Software": None})
+    plt.close(fig)
+
+
+def plot_route_map(result, path: Path, title: str = "", dry_mu: float = 0.95) -> None:
+    """The route (grey), the ego's path coloured by |e_y|, and where the surface under it was wet (mu < dry_mu)."""
+    from matplotlib.collections import LineCollection
+
+    tr = result.trace
+    xy = result.route_xy
+    fig, ax = plt.subplots(figsize=(8, 6))
+    ax.plot(xy[:, 0], xy[:, 1], color="0.75", lw=6, solid_capstyle="round", label="route", zorder=1)
+    x, y = tr["x"], tr["y"]
+    ok = np.isfinite(x) & np.isfinite(y)
+    mu = tr.get("mu_true", np.full(len(x), np.nan))
+    wet = ok & (mu < dry_mu)
+    if np.any(wet):
+        ax.scatter(x[wet], y[wet], s=60, color="tab:blue", alpha=0.25, lw=0, label=f"wet (mu < {dry_mu})", zorder=2)
+    pts = np.column_stack([x[ok], y[ok]])
+    segs = np.stack([pts[:-1], pts[1:]], axis=1)
+    err = np.abs(tr["e_y"][ok][:-1])
+    lc = LineCollection(segs, cmap="inferno_r", linewidths=2.5, zorder=3)
+    lc.set_array(err)
+    ax.add_collection(lc)
+    fig.colorbar(lc, ax=ax, label="|e_y| [m]", shrink=0.8)
+    ax.plot(*pts[0], "o", color="tab:green", zorder=4, label="start")
+    ax.plot(*pts[-1], "s", color="tab:red", zorder=4, label="end")
+    margin = 60.0
+    ax.set_xlim(pts[:, 0].min() - margin, pts[:, 0].max() + margin)
+    ax.set_ylim(pts[:, 1].min() - margin, pts[:, 1].max() + margin)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(fontsize=8, loc="best")
+    ax.grid(alpha=0.3)
+    if title:
+        ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110, metadata={"Software": None})
     plt.close(fig)

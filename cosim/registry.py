@@ -68,8 +68,15 @@ def _straight(scenario, spec) -> Road:
     return StraightRoad(scenario.road.mu, scenario.vehicle.vx_mps, scenario.dt_s)
 
 
+def _sumo(scenario, spec) -> Road:
+    from cosim.sumo.road import SumoRoad
+
+    return SumoRoad(scenario.road, scenario.dt_s, spec.seed)
+
+
 ROADS: dict[str, Callable[..., Road]] = {
     "straight": _straight,
+    "sumo": _sumo,
 }
 
 

@@ -37,6 +37,10 @@ class Road(Protocol):
 
     def close(self) -> None: ...
 
+    def route_xy(self) -> np.ndarray | None:
+        """The route polyline (n x 2, m) for the map plot, or None for an analytic road."""
+        ...
+
 
 class StraightRoad:
     """kappa = 0 everywhere, constant friction; s advances at v_x."""
@@ -59,3 +63,6 @@ class StraightRoad:
 
     def close(self) -> None:
         pass
+
+    def route_xy(self) -> np.ndarray | None:
+        return None

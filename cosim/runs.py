@@ -95,6 +95,11 @@ def write_run(scenario: Scenario, results: list[EpisodeResult], out_dir: Path) -
         from cosim.plots import plot_episodes
 
         plot_episodes(results, out_dir / "fig1.png", title=f"{scenario.name} ({scenario.controller.kind})")
+        first = results[0]
+        if first.route_xy is not None and "x" in first.trace:
+            from cosim.plots import plot_route_map
+
+            plot_route_map(first, out_dir / "route_map.png", title=f"{scenario.name}: ego path (episode 0)")
     return doc
 
 

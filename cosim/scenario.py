@@ -22,6 +22,7 @@ from controllers.pid import PidGains
 from controllers.schedulers.variants import SchedulerConfig
 from controllers.vehicle import VehicleParams
 from cosim.errors import CosimError
+from cosim.sumo.config import SumoRoadConfig
 
 DEFAULT_STEPS = 400
 Positive = Annotated[float, Field(gt=0)]
@@ -106,7 +107,7 @@ class OutputsConfig(Strict):
     plot: bool = True
 
 
-RoadConfig = Annotated[StraightRoadConfig, Field(discriminator="kind")]
+RoadConfig = Annotated[StraightRoadConfig | SumoRoadConfig, Field(discriminator="kind")]
 
 
 @dataclass(frozen=True)
