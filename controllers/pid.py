@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from controllers.base import Info, Observation, saturate
 from controllers.params import Params
-from controllers.vehicle import DELTA_MAX_RAD, VehicleParams, steady_state_steer
+from controllers.vehicle import DELTA_MAX_RAD, CurvatureFeedforward, VehicleParams
 
 
 class PidGains(Params):
@@ -29,6 +29,7 @@ class PidController:
 
     def __init__(self, params: VehicleParams, gains: PidGains = PidGains()) -> None:
         self.params, self.gains = params, gains
+        self._feedforward = CurvatureFeedforward(params)
         self._integral = 0.0
 
     def reset(self) -> None:
@@ -39,6 +40,6 @@ class PidController:
         de_y = v_y + self.params.vx_mps * e_psi
         self._integral += e_y * self.params.dt_s
         g = self.gains
-        feedforward = steady_state_steer(self.params, float(obs.kappa_preview[0]))[0]
+        feedforward = self._feedforward(float(obs.kappa_preview[0]))[0]
         delta = saturate(feedforward - (g.kp * e_y + g.ki * self._integral + g.kd * de_y), DELTA_MAX_RAD)
         return delta, {"delta_ff": feedforward}

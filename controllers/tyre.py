@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -66,6 +67,7 @@ def linearise_axle(force_req_n: float, c_n_per_rad: float, mu: float, fz_n: floa
     return AxleLinearisation(c_tan, force_req_n - c_tan * alpha_ss, False)
 
 
+@lru_cache(maxsize=8192)
 def tyre_model(p: VehicleParams, kappa: float, mu: float) -> DiscreteModel:
     """The bicycle model with brush axles linearised at the cornering steady state of curvature kappa.
 

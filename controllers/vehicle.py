@@ -100,4 +100,14 @@ def steady_state_steer(p: VehicleParams, kappa: float) -> tuple[float, np.ndarra
     """`steady_state` of the nominal model: the curvature feedforward of the non-predictive controllers."""
     if kappa == 0.0:
         return 0.0, np.zeros(4)
-    return steady_state(discrete_model(p), kappa)
+    return CurvatureFeedforward(p)(kappa)
+
+
+class CurvatureFeedforward:
+    """delta_ss(kappa), x_ss(kappa) of the nominal model; both are linear in kappa, so solved once."""
+
+    def __init__(self, p: VehicleParams) -> None:
+        self.delta_unit, self.x_unit = steady_state(discrete_model(p), 1.0)
+
+    def __call__(self, kappa: float) -> tuple[float, np.ndarray]:
+        return kappa * self.delta_unit, kappa * self.x_unit

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,6 +27,7 @@ class EpisodeResult:
     metrics: dict[str, Any]
     error: str | None = None
     route_xy: np.ndarray | None = None  # the road's polyline, for the map plot
+    loop_s: float = 0.0  # wall time of the step loop (not part of any output: benchmarks only)
 
 
 class TraceRecorder:
@@ -65,8 +67,10 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec) -> EpisodeResult:
     delta_prev = kappa_prev = 0.0
     error = None
     k = 0
+    t_loop = 0.0
     try:
         road.start()
+        t_loop = time.perf_counter()
         for k in range(steps):
             sample = road.advance(k)
             lam = scheduler.update(SchedulerInputs(t_s=sample.t_s, x=x, delta_prev_rad=delta_prev,
@@ -81,6 +85,7 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec) -> EpisodeResult:
             road.write_back(x)
             delta_prev, kappa_prev = delta, sample.kappa
         k = steps
+        t_loop = time.perf_counter() - t_loop
     except CosimError as exc:
         error = str(exc)
     finally:
@@ -91,4 +96,4 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec) -> EpisodeResult:
     e_y = trace["e_y"][1:]
     delta = trace["delta"][:-1] if "delta" in trace else np.zeros(0)
     metrics = episode_metrics(e_y, delta) if len(e_y) else {}
-    return EpisodeResult(spec, trace, metrics, error, route_xy)
+    return EpisodeResult(spec, trace, metrics, error, route_xy, t_loop if error is None else 0.0)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from controllers.base import Info, Observation, saturate
 from controllers.sac.inference import SacActor
-from controllers.vehicle import DELTA_MAX_RAD, VehicleParams, steady_state_steer
+from controllers.vehicle import DELTA_MAX_RAD, CurvatureFeedforward, VehicleParams
 
 
 class SacController:
@@ -18,6 +18,7 @@ class SacController:
 
     def __init__(self, actor: SacActor, params: VehicleParams) -> None:
         self.actor, self.params = actor, params
+        self._feedforward = CurvatureFeedforward(params)
 
     def reset(self) -> None:
         pass
@@ -27,6 +28,6 @@ class SacController:
         if kappa == 0.0:
             delta = self.actor.act(obs.x)
             return delta, {"delta_sac": delta}
-        delta_ff, x_ss = steady_state_steer(self.params, kappa)
+        delta_ff, x_ss = self._feedforward(kappa)
         delta = saturate(delta_ff + self.actor.act(obs.x - x_ss), DELTA_MAX_RAD)
         return delta, {"delta_sac": delta, "delta_ff": delta_ff}

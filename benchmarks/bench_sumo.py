@@ -1,0 +1,65 @@
+"""Co-simulation step rate on wet_curve with traffic vs bare libsumo stepping of the same net, one process.
+
+Three loops over the same 2000 steps (100 s, the ego from s = 150 m): bare
+`simulationStep()`; the bridge alone (`step` + `set_lateral`); the whole engine
+loop of `cosim run` (SUMO, curvature preview, scheduler, hybrid MPC + SAC, plant,
+write-back, trace). Run: `python benchmarks/bench_sumo.py [--controller hybrid]`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+from cosim.episode import run_episode
+from cosim.scenario import load_scenario
+from cosim.sumo.bench import bare_step_rate, bridge_step_rate
+
+STEPS = 2000
+
+
+def sac_weights_override() -> list[str]:
+    from controllers.sac.checkpoints import weights_path
+
+    if weights_path(0).is_file():
+        return []
+    from stable_baselines3 import SAC
+
+    from controllers.sac.checkpoints import save_actor
+    from controllers.sac.env import ENV_ID, register_env
+
+    register_env()
+    import gymnasium as gym
+
+    tmp = Path(tempfile.mkdtemp())
+    save_actor(SAC("MlpPolicy", gym.make(ENV_ID), seed=0, device="cpu"), weights_path(0, tmp))
+    return [f"controller.sac.weights_dir={tmp}"]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--controller", default="hybrid")
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    scenario = load_scenario("scenarios/wet_curve.yaml",
+                             [f"controller.kind={args.controller}", f"steps={STEPS}", "duration_s=null",
+                              *sac_weights_override()])
+    road = scenario.road
+    rows = []
+    for _ in range(args.repeats):
+        bare = bare_step_rate(road, STEPS, scenario.dt_s, scenario.seed)
+        bridge = bridge_step_rate(road, STEPS, scenario.dt_s, scenario.seed)
+        res = run_episode(scenario, scenario.episodes()[0])
+        assert res.error is None, res.error
+        rows.append((bare.steps_per_s, bridge.steps_per_s, STEPS / res.loop_s, bare.vehicles_end))
+    best = [max(r[i] for r in rows) for i in range(3)]
+    print(f"wet_curve, {STEPS} steps, {rows[0][3]} vehicles at the end, best of {args.repeats}:")
+    print(f"  bare libsumo          {best[0]:8.0f} steps/s  {1e6 / best[0]:6.1f} us/step")
+    print(f"  bridge only           {best[1]:8.0f} steps/s  {1e6 / best[1]:6.1f} us/step  ({best[0] / best[1]:.2f}x bare)")
+    print(f"  co-sim ({args.controller:<6})       {best[2]:8.0f} steps/s  {1e6 / best[2]:6.1f} us/step  "
+          f"({best[0] / best[2]:.2f}x bare, {best[2] * scenario.dt_s:.0f}x real time)")
+
+
+if __name__ == "__main__":
+    main()
