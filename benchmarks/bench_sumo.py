@@ -56,7 +56,8 @@ def main() -> None:
     best = [max(r[i] for r in rows) for i in range(3)]
     print(f"wet_curve, {STEPS} steps, {rows[0][3]} vehicles at the end, best of {args.repeats}:")
     print(f"  bare libsumo          {best[0]:8.0f} steps/s  {1e6 / best[0]:6.1f} us/step")
-    print(f"  bridge only           {best[1]:8.0f} steps/s  {1e6 / best[1]:6.1f} us/step  ({best[0] / best[1]:.2f}x bare)")
+    print(f"  bridge only           {best[1]:8.0f} steps/s  {1e6 / best[1]:6.1f} us/step  "
+          f"({best[0] / best[1]:.2f}x bare)")
     print(f"  co-sim ({args.controller:<6})       {best[2]:8.0f} steps/s  {1e6 / best[2]:6.1f} us/step  "
           f"({best[0] / best[2]:.2f}x bare, {best[2] * scenario.dt_s:.0f}x real time)")
 

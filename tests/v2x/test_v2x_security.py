@@ -147,17 +147,23 @@ def test_replay_window_accepts_reordering_and_rejects_too_old():
 
 
 def test_stale_by_message_validity():
-    assert outcome(sign("rsu1", denm(t=1.0, validity=10.0)), now_s=10.9) == "accepted"
-    assert outcome(sign("rsu1", denm(t=1.0, validity=10.0)), now_s=11.1) == "stale"
-    v = Verifier(TRUST, VerifierConfig(max_transit_s=20.0))
-    assert outcome(sign("wx", wx(t=1.0)), now_s=30.9, verifier=v) == "accepted"
-    assert outcome(sign("wx", wx(t=1.0)), now_s=31.1) == "stale"  # default max_transit_s = 5
+    # detected at 1 s, valid 10 s, repeated at 10 s
+    assert outcome(sign("rsu1", denm(t=1.0, validity=10.0), t=10.0), now_s=10.9) == "accepted"
+    assert outcome(sign("rsu1", denm(t=1.0, validity=10.0), t=10.0), now_s=11.1) == "stale"
+    assert outcome(sign("wx", wx(t=1.0), t=30.0), now_s=30.9) == "accepted"  # valid 30 s
+    assert outcome(sign("wx", wx(t=1.0), t=30.0), now_s=31.1) == "stale"
+    assert outcome(sign("veh", report(t=1.0), t=1.0), now_s=2.9) == "accepted"
+    v = Verifier(TRUST, VerifierConfig(max_transit_s=20.0, friction_report_validity_s=100.0))
+    assert outcome(sign("veh", report(t=1.0), t=1.0), now_s=20.9, verifier=v) == "accepted"
+    assert outcome(sign("veh", report(t=1.0), t=1.0), now_s=21.1) == "stale"  # send time too old
 
 
 def test_position_check_with_a_max_range():
     v = Verifier(TRUST, VerifierConfig(max_distance_to_road_m=1000.0), distance_from_point(0.0, 0.0))
-    assert outcome(sign("veh", report(x=900.0)), verifier=v) == "accepted"
-    assert outcome(sign("veh", report(x=1100.0)), verifier=v) == "implausible_position"
+    signer = Signer.from_seed("veh", "seed/veh")
+    near, far = (signer.sign(MessageKind.FRICTION, encode(report(x=x)), 1.0) for x in (900.0, 1100.0))
+    assert outcome(near, verifier=v) == "accepted"
+    assert outcome(far, verifier=v) == "implausible_position"
 
 
 def test_position_check_survives_a_broken_callable():
