@@ -139,7 +139,9 @@ def test_every_listed_subcause_decodes():
             int(CauseCode.ADVERSE_WEATHER_VISIBILITY), int(CauseCode.ADVERSE_WEATHER_PRECIPITATION)) == (6, 9, 18, 19)
 
 
-@pytest.mark.parametrize("data", [b"", b"\xc1", b"abc", b"\x93\x01\x02", encode(weather()) + b"\x00", b"\xdd" + b"\xff" * 4])
+@pytest.mark.parametrize(
+    "data", [b"", b"\xc1", b"abc", b"\x93\x01\x02", encode(weather()) + b"\x00", b"\xdd" + b"\xff" * 4]
+)
 def test_malformed_bytes_raise_decode_error(data):
     with pytest.raises(MessageDecodeError) as info:
         decode(data, FrictionReport)
@@ -181,7 +183,8 @@ def test_property_valid_reports_roundtrip(report):
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.binary(max_size=300), st.sampled_from([FrictionReport, RoadConditionWarning, WeatherBroadcast, SignedMessage]))
+@given(st.binary(max_size=300), st.sampled_from([FrictionReport, RoadConditionWarning, WeatherBroadcast,
+                                                 SignedMessage]))
 def test_property_random_bytes_never_crash(data, struct_type):
     try:
         decode(data, struct_type)

@@ -1,0 +1,99 @@
+"""Zenoh peer sessions with explicit endpoints, and the embedded (one-process) bus.
+
+Every session is a Zenoh peer with explicit ``listen`` / ``connect`` endpoints on loopback and
+multicast scouting off, so nothing depends on discovery. ``scouting/delay=0`` avoids a ~500 ms
+stall on some opens; :meth:`v2x.bus.BusPublisher.wait_ready` then covers the window in which
+the peer is not connected yet.
+"""
+
+from __future__ import annotations
+
+import socket
+from collections.abc import Mapping, Sequence
+
+import msgspec
+import zenoh
+
+from v2x.bus import BusConfig, BusPublisher, BusSubscriber
+from v2x.errors import V2XError
+from v2x.messages import MessageKind
+
+
+def session_config(listen: Sequence[str] = (), connect: Sequence[str] = ()) -> zenoh.Config:
+    """Zenoh peer config: explicit endpoints, multicast scouting off, no scouting delay."""
+    config = zenoh.Config()
+    config.insert_json5("mode", '"peer"')
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("scouting/delay", "0")
+    config.insert_json5("listen/endpoints", msgspec.json.encode(list(listen)).decode())
+    config.insert_json5("connect/endpoints", msgspec.json.encode(list(connect)).decode())
+    return config
+
+
+def open_session(listen: Sequence[str] = (), connect: Sequence[str] = ()) -> zenoh.Session:
+    """Open a peer session; a :class:`V2XError` names the endpoints if Zenoh refuses."""
+    try:
+        return zenoh.open(session_config(listen, connect))
+    except zenoh.ZError as exc:
+        raise V2XError(f"cannot open Zenoh session (listen={list(listen)}, connect={list(connect)}): {exc}") from None
+
+
+def free_tcp_endpoint(host: str = "127.0.0.1") -> str:
+    """``tcp/<host>:<port>`` with a port the OS just reported free (bind to port 0)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind((host, 0))
+        port = probe.getsockname()[1]
+    return f"tcp/{host}:{port}"
+
+
+def open_listener(attempts: int = 5) -> tuple[zenoh.Session, str]:
+    """Open a listening peer session on a free loopback TCP port; returns it and its endpoint."""
+    last: V2XError | None = None
+    for _ in range(attempts):  # the free port can be taken between probe and listen
+        endpoint = free_tcp_endpoint()
+        try:
+            return open_session(listen=[endpoint]), endpoint
+        except V2XError as exc:
+            last = exc
+    raise last or V2XError("could not open a listening session")
+
+
+class EmbeddedBus:
+    """Both ends in one process: two peer sessions connected over loopback TCP with explicit endpoints.
+
+    The ego session listens on a free ``tcp/127.0.0.1`` port, the publisher session connects to it;
+    both sides have completed :meth:`~BusPublisher.wait_ready` when the constructor returns.
+    Use as a context manager or call :meth:`close`.
+    """
+
+    def __init__(self, config: BusConfig, sources: Mapping[str, MessageKind], first_step: int = 0) -> None:
+        self._sessions: list[zenoh.Session] = []
+        try:
+            ego_session, self.endpoint = open_listener()
+            self._sessions.append(ego_session)
+            self._sessions.append(open_session(connect=[self.endpoint]))
+            self.subscriber = BusSubscriber(ego_session, config, first_step)
+            self.publisher = BusPublisher(self._sessions[1], config, sources, first_step)
+            self.publisher.wait_ready()
+            self.subscriber.wait_ready()
+        except BaseException:
+            self._close_sessions()
+            raise
+
+    def _close_sessions(self) -> None:
+        for session in reversed(self._sessions):
+            session.close()
+        self._sessions.clear()
+
+    def close(self) -> None:
+        """Undeclare both sides and close both sessions."""
+        if self._sessions:
+            self.publisher.close()
+            self.subscriber.close()
+            self._close_sessions()
+
+    def __enter__(self) -> EmbeddedBus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

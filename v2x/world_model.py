@@ -1,0 +1,237 @@
+"""The ego's V2X world model as plain data: friction ahead along the route, weather, ages.
+
+Accepted messages (:class:`v2x.security.VerifiedMessage`) are mapped to route arc length with a
+caller-supplied ``s_of(x_m, y_m) -> s_m | None`` and stored per distance bin, one observation per
+(sender, station) and bin, the newest replacing the older. A query fuses the fresh observations of
+each bin by inverse variance and returns the *lowest* bin value within the preview:
+
+    mu_bin = sum(mu_i / sigma_i^2) / sum(1 / sigma_i^2),   sigma_bin = (sum(1 / sigma_i^2))^(-1/2)
+
+(sigma_i floored at ``sigma_floor``; independence is assumed, which is optimistic for one RSU
+repeating itself, hence one observation per sender and bin). Taking the minimum over bins is
+deliberately conservative: with noisy single reports it is biased low, which only moves authority
+toward the MPC.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from v2x.messages import (
+    FrictionReport,
+    RoadConditionWarning,
+    WeatherBroadcast,
+    confidence_from_sigma,
+    sigma_from_confidence,
+)
+from v2x.security import VerifiedMessage
+
+
+class WorldModelConfig(BaseModel):
+    """Binning and freshness of the world model."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    bin_size_m: float = Field(10.0, gt=0.0, description="length of one friction bin along the route")
+    friction_report_max_age_s: float = Field(5.0, gt=0.0, description="how long a vehicle report counts")
+    sigma_floor: float = Field(0.01, gt=0.0, description="lowest sigma used in fusion weights")
+    max_observers_per_bin: int = Field(32, ge=1, description="observations kept per bin (oldest evicted)")
+    max_event_bins: int = Field(500, ge=1, description="bins one warning may cover (caps event_length_m)")
+    prune_every: int = Field(256, ge=1, description="ingests between sweeps of expired observations")
+
+
+@dataclass(frozen=True)
+class FrictionEstimate:
+    """Lowest fused friction within the preview window.
+
+    Attributes
+    ----------
+    mu
+        Fused friction coefficient of the worst bin.
+    sigma
+        Its one-sigma uncertainty (``inf`` if every contributor had zero confidence).
+    confidence
+        P(|mu_true - mu| <= 0.1) under a Gaussian error, from ``sigma``.
+    age_s
+        Time since the newest observation in that bin.
+    s_m
+        Start of that bin along the route.
+    distance_ahead_m
+        ``max(s_m - s_ego_m, 0)``.
+    n_observations
+        Observations fused in that bin.
+    senders
+        Trust-list names that contributed, sorted.
+    """
+
+    mu: float
+    sigma: float
+    confidence: float
+    age_s: float
+    s_m: float
+    distance_ahead_m: float
+    n_observations: int
+    senders: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class WeatherInfo:
+    """The latest valid weather broadcast, who sent it and how old it is."""
+
+    broadcast: WeatherBroadcast
+    sender: str
+    age_s: float
+
+
+@dataclass(frozen=True)
+class _Obs:
+    mu: float
+    sigma: float
+    time_s: float
+    expires_s: float
+    sender: str
+
+
+class WorldModel:
+    """Friction-ahead bins, latest weather and per-sender last-seen times.
+
+    Parameters
+    ----------
+    s_of
+        ``s_of(x_m, y_m) -> s_m | None``: arc length along the ego's route of a point, ``None`` if the
+        point is not on (near) the route.
+    config
+        Binning and freshness.
+    """
+
+    def __init__(self, s_of: Callable[[float, float], float | None], config: WorldModelConfig | None = None) -> None:
+        self.s_of = s_of
+        self.config = config or WorldModelConfig()
+        self._bins: dict[int, dict[tuple[str, int], _Obs]] = {}
+        self._weather: dict[str, WeatherBroadcast] = {}
+        self._last_seen: dict[str, float] = {}
+        self._ingested = 0
+        self.unmapped = 0
+        """Messages whose position did not map onto the route."""
+
+    @property
+    def last_seen(self) -> dict[str, float]:
+        """Sender name -> receiver time of its last accepted message."""
+        return dict(self._last_seen)
+
+    def ingest(self, message: VerifiedMessage, now_s: float) -> bool:
+        """Fold one accepted message in; False if it could not be placed on the route."""
+        self._last_seen[message.sender] = now_s
+        self._ingested += 1
+        if self._ingested % self.config.prune_every == 0:
+            self.prune(now_s)
+        payload = message.payload
+        if isinstance(payload, WeatherBroadcast):
+            self._weather[message.sender] = payload
+            return True
+        if isinstance(payload, FrictionReport):
+            s_m = payload.s_m if payload.s_m is not None else self._s_of(payload.position.x_m, payload.position.y_m)
+            if s_m is None:
+                self.unmapped += 1
+                return False
+            obs = _Obs(payload.mu, payload.mu_sigma, payload.generation_time_s,
+                       payload.generation_time_s + self.config.friction_report_max_age_s, message.sender)
+            self._put(self._bin(s_m), (message.sender, payload.station_id), obs)
+            return True
+        if isinstance(payload, RoadConditionWarning):
+            s0 = self._s_of(payload.event_position.x_m, payload.event_position.y_m)
+            if s0 is None:
+                self.unmapped += 1
+                return False
+            obs = _Obs(payload.mu_estimate, sigma_from_confidence(payload.mu_confidence), payload.reference_time_s,
+                       payload.detection_time_s + payload.validity_duration_s, message.sender)
+            first = self._bin(s0)
+            last = self._bin(s0 + payload.event_length_m)
+            if payload.event_length_m > 0.0 and (s0 + payload.event_length_m) % self.config.bin_size_m == 0.0:
+                last -= 1  # an event ending exactly on a bin edge does not cover the next bin
+            for b in range(first, min(max(last, first), first + self.config.max_event_bins - 1) + 1):
+                self._put(b, (message.sender, payload.station_id), obs)
+            return True
+        return False
+
+    def _s_of(self, x_m: float, y_m: float) -> float | None:
+        s_m = self.s_of(x_m, y_m)
+        return None if s_m is None or not math.isfinite(s_m) else float(s_m)
+
+    def _bin(self, s_m: float) -> int:
+        return math.floor(s_m / self.config.bin_size_m)
+
+    def _put(self, b: int, key: tuple[str, int], obs: _Obs) -> None:
+        cell = self._bins.setdefault(b, {})
+        old = cell.get(key)
+        if old is not None and old.time_s > obs.time_s:
+            return  # an older message arriving late does not overwrite a newer one
+        cell[key] = obs
+        if len(cell) > self.config.max_observers_per_bin:
+            oldest = min(cell, key=lambda k: (cell[k].time_s, k))
+            del cell[oldest]
+
+    def prune(self, now_s: float) -> None:
+        """Drop expired observations and empty bins, and weather past its validity."""
+        for b in list(self._bins):
+            cell = self._bins[b]
+            for key in [k for k, o in cell.items() if o.expires_s < now_s]:
+                del cell[key]
+            if not cell:
+                del self._bins[b]
+        for sender in [s for s, w in self._weather.items() if w.generation_time_s + w.validity_s < now_s]:
+            del self._weather[sender]
+
+    def _fuse(
+        self, cell: dict[tuple[str, int], _Obs], now_s: float
+    ) -> tuple[float, float, float, int, tuple[str, ...]]:
+        """(mu, sigma, age_s, n, senders) of the observations in ``cell`` still valid at ``now_s``."""
+        fresh = [o for o in cell.values() if o.expires_s >= now_s]
+        if not fresh:
+            return math.nan, math.inf, math.inf, 0, ()
+        weights = [0.0 if o.sigma == math.inf else 1.0 / max(o.sigma, self.config.sigma_floor) ** 2 for o in fresh]
+        total = sum(weights)
+        if total > 0.0:
+            mu = sum(w * o.mu for w, o in zip(weights, fresh, strict=True)) / total
+            sigma = 1.0 / math.sqrt(total)
+        else:
+            mu, sigma = sum(o.mu for o in fresh) / len(fresh), math.inf
+        age = now_s - max(o.time_s for o in fresh)
+        return mu, sigma, age, len(fresh), tuple(sorted({o.sender for o in fresh}))
+
+    def friction_ahead(self, s_ego_m: float, preview_m: float, now_s: float) -> FrictionEstimate | None:
+        """Lowest fused friction over bins meeting ``[s_ego_m, s_ego_m + preview_m]``; ``None`` without fresh data."""
+        best: FrictionEstimate | None = None
+        for b in range(self._bin(s_ego_m), self._bin(s_ego_m + max(preview_m, 0.0)) + 1):
+            cell = self._bins.get(b)
+            if not cell:
+                continue
+            mu, sigma, age, n, senders = self._fuse(cell, now_s)
+            if n == 0 or (best is not None and mu >= best.mu):
+                continue
+            s_m = b * self.config.bin_size_m
+            best = FrictionEstimate(mu, sigma, confidence_from_sigma(sigma), max(age, 0.0), s_m,
+                                    max(s_m - s_ego_m, 0.0), n, senders)
+        return best
+
+    def weather(self, now_s: float) -> WeatherInfo | None:
+        """Newest weather broadcast still valid at ``now_s`` (ties broken by sender name)."""
+        valid = [(w.generation_time_s, s, w) for s, w in self._weather.items()
+                 if w.generation_time_s + w.validity_s >= now_s]
+        if not valid:
+            return None
+        t, sender, w = max(valid, key=lambda v: (v[0], v[1]))
+        return WeatherInfo(w, sender, max(now_s - t, 0.0))
+
+    def bins(self, now_s: float) -> list[tuple[float, float, float, float]]:
+        """Every bin with fresh data as ``(s_start_m, mu, sigma, age_s)``, by ``s`` (for traces and plots)."""
+        out = []
+        for b in sorted(self._bins):
+            mu, sigma, age, n, _ = self._fuse(self._bins[b], now_s)
+            if n:
+                out.append((b * self.config.bin_size_m, mu, sigma, max(age, 0.0)))
+        return out
