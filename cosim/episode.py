@@ -28,6 +28,7 @@ class EpisodeResult:
     error: str | None = None
     route_xy: np.ndarray | None = None  # the road's polyline, for the map plot
     loop_s: float = 0.0  # wall time of the step loop (not part of any output: benchmarks only)
+    summary: dict[str, Any] | None = None  # e.g. V2X message counts and rejections by reason
 
 
 class TraceRecorder:
@@ -68,19 +69,27 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec) -> EpisodeResult:
     error = None
     k = 0
     t_loop = 0.0
+    link = None
+    summary = None
     try:
         road.start()
+        link = registry.build_v2x(scenario, spec, road)
         t_loop = time.perf_counter()
         for k in range(steps):
             sample = road.advance(k)
-            lam = scheduler.update(SchedulerInputs(t_s=sample.t_s, x=x, delta_prev_rad=delta_prev,
-                                                   kappa_prev=kappa_prev, mu_true=sample.mu_true))
+            v2x = link.step(k, road.last) if link is not None else None
+            friction = v2x.friction_ahead if v2x is not None else None
+            lam = scheduler.update(SchedulerInputs(
+                t_s=sample.t_s, x=x, delta_prev_rad=delta_prev, kappa_prev=kappa_prev, friction_ahead=friction,
+                weather=v2x.weather if v2x is not None else None, mu_true=sample.mu_true))
             preview = road.preview(sample.s_m, n_preview)
             delta, info = controller.act(Observation(x=x, delta_prev_rad=delta_prev, kappa_preview=preview,
-                                                     authority=lam))
+                                                     authority=lam,
+                                                     mu_estimate=friction.mu if friction is not None else None))
             rec.record(k, {"t": sample.t_s, "s": sample.s_m, **dict(zip(STATE_COLUMNS, x, strict=True)),
                            "delta": delta, **info, "lambda": lam, "kappa": sample.kappa,
-                           "mu_true": sample.mu_true, **sample.extra, **scheduler.last_gains})
+                           "mu_true": sample.mu_true, **sample.extra, **scheduler.last_gains,
+                           **(v2x.trace if v2x is not None else {})})
             x = plant.step(x, delta, sample.kappa, sample.mu_true)
             road.write_back(x)
             delta_prev, kappa_prev = delta, sample.kappa
@@ -89,6 +98,9 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec) -> EpisodeResult:
     except CosimError as exc:
         error = str(exc)
     finally:
+        if link is not None:
+            summary = {"v2x": link.summary()}
+            link.close()
         road.close()
     route_xy = road.route_xy()
     rec.record(k, {"t": k * scenario.dt_s, **dict(zip(STATE_COLUMNS, x, strict=True))})
@@ -96,4 +108,4 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec) -> EpisodeResult:
     e_y = trace["e_y"][1:]
     delta = trace["delta"][:-1] if "delta" in trace else np.zeros(0)
     metrics = episode_metrics(e_y, delta) if len(e_y) else {}
-    return EpisodeResult(spec, trace, metrics, error, route_xy, t_loop if error is None else 0.0)
+    return EpisodeResult(spec, trace, metrics, error, route_xy, t_loop if error is None else 0.0, summary)

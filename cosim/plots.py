@@ -20,7 +20,8 @@ def _varies(results, key: str) -> bool:
 
 def plot_episodes(results, path: Path, title: str = "", labels: list[str] | None = None) -> None:
     """e_y, e_psi and delta against time for each episode; lambda and mu panels if they change."""
-    extra = [k for k in ("lambda", "mu_true") if _varies(results, k)]
+    blended = any("alpha" in r.trace for r in results)  # lambda only acts on the hybrid
+    extra = [k for k in ("lambda", "mu_true") if _varies(results, k) and (k != "lambda" or blended)]
     panels = [("e_y", "$e_y$ [m]"), ("e_psi", r"$e_\psi$ [rad]"), ("delta", r"$\delta$ [rad]")]
     panels += [(k, {"lambda": r"$\lambda$", "mu_true": r"$\mu$ (true)"}[k]) for k in extra]
     fig, axes = plt.subplots(len(panels), 1, figsize=(7, 1.9 * len(panels) + 0.6), sharex=True)
@@ -115,13 +116,46 @@ def plot_route_map(result, path: Path, title: str = "", dry_mu: float = 0.95) ->
     margin = 60.0
     ax.set_xlim(pts[:, 0].min() - margin, pts[:, 0].max() + margin)
     ax.set_ylim(pts[:, 1].min() - margin, pts[:, 1].max() + margin)
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.legend(fontsize=8, loc="best")
     ax.grid(alpha=0.3)
     if title:
         ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, metadata={"Software": None})
+    plt.close(fig)
+
+
+def plot_v2x_timeline(result, path: Path, title: str = "") -> None:
+    """Messages over the route: true vs estimated friction ahead, the estimate's age, and per-step counts."""
+    tr = result.trace
+    s = tr["s"]
+    fig, (ax_mu, ax_age, ax_n) = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    ax_mu.plot(s, tr["mu_true"], color="k", lw=1.5, label=r"$\mu$ under the ego (truth)")
+    ax_mu.plot(s, tr["mu_est"], color="tab:blue", lw=1.2, label=r"$\mu$ ahead (V2X world model)")
+    if "lambda" in tr and "alpha" in tr:
+        ax_l = ax_mu.twinx()
+        ax_l.plot(s, tr["lambda"], color="tab:orange", lw=1.0, alpha=0.8, label=r"$\lambda$")
+        ax_l.set_ylabel(r"$\lambda$", color="tab:orange")
+    ax_mu.set_ylabel(r"$\mu$")
+    ax_mu.legend(fontsize=8, loc="lower left")
+    ax_age.plot(s, tr["mu_est_age"], color="tab:purple", lw=1.0)
+    ax_age.set_ylabel("estimate age [s]")
+    for key, color, marker in (("v2x_accepted", "tab:green", "o"), ("v2x_rejected", "tab:red", "x"),
+                               ("v2x_lost", "0.5", ".")):
+        if key in tr:
+            vals = tr[key]
+            hit = np.isfinite(vals) & (vals > 0)
+            ax_n.scatter(s[hit], vals[hit], s=10, color=color, marker=marker, label=key.removeprefix("v2x_"))
+    ax_n.set_ylabel("messages / step")
+    ax_n.set_xlabel("s along the route [m]")
+    ax_n.legend(fontsize=8, ncol=3)
+    for ax in (ax_mu, ax_age, ax_n):
+        ax.grid(alpha=0.3)
+    if title:
+        ax_mu.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110, metadata={"Software": None})
     plt.close(fig)

@@ -82,3 +82,12 @@ ROADS: dict[str, Callable[..., Road]] = {
 
 def build_road(scenario, spec) -> Road:
     return ROADS[scenario.road.kind](scenario, spec)
+
+
+def build_v2x(scenario, spec, road):
+    """The episode's V2X link (None when `v2x.enabled` is false); the road must already be started."""
+    if not scenario.v2x.enabled:
+        return None
+    from cosim.v2x_link import EmbeddedV2X
+
+    return EmbeddedV2X(scenario.v2x, road, spec.seed, run_id=f"{scenario.name}-{spec.index}")

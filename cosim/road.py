@@ -45,6 +45,8 @@ class Road(Protocol):
 class StraightRoad:
     """kappa = 0 everywhere, constant friction; s advances at v_x."""
 
+    last = None  # no simulator sample behind it
+
     def __init__(self, mu: float, speed_mps: float, dt_s: float) -> None:
         self.mu, self.speed_mps, self.dt_s = mu, speed_mps, dt_s
 

@@ -40,6 +40,8 @@ def episode_entry(scenario: Scenario, result: EpisodeResult) -> dict[str, Any]:
     if scenario.controller.kind == "hybrid":
         entry["scheduler"] = scenario.scheduler.kind
     entry.update(result.metrics)
+    if result.summary:
+        entry.update(result.summary)
     if result.error:
         entry["error"] = result.error
     return entry
@@ -100,6 +102,10 @@ def write_run(scenario: Scenario, results: list[EpisodeResult], out_dir: Path) -
             from cosim.plots import plot_route_map
 
             plot_route_map(first, out_dir / "route_map.png", title=f"{scenario.name}: ego path (episode 0)")
+        if "mu_est" in first.trace:
+            from cosim.plots import plot_v2x_timeline
+
+            plot_v2x_timeline(first, out_dir / "v2x_timeline.png", title=f"{scenario.name}: V2X over the route")
     return doc
 
 

@@ -23,6 +23,7 @@ from controllers.schedulers.variants import SchedulerConfig
 from controllers.vehicle import VehicleParams
 from cosim.errors import CosimError
 from cosim.sumo.config import SumoRoadConfig
+from cosim.v2x_config import V2XConfig
 
 DEFAULT_STEPS = 400
 Positive = Annotated[float, Field(gt=0)]
@@ -132,12 +133,15 @@ class Scenario(Strict):
     plant: PlantConfig = PlantConfig()
     controller: ControllerConfig = ControllerConfig()
     scheduler: SchedulerConfig = SchedulerConfig()
+    v2x: V2XConfig = V2XConfig()
     outputs: OutputsConfig = OutputsConfig()
 
     @model_validator(mode="after")
     def _one_length(self) -> Scenario:
         if self.steps is not None and self.duration_s is not None:
             raise ValueError("give either steps or duration_s, not both")
+        if self.v2x.enabled and self.road.kind != "sumo":
+            raise ValueError("v2x.enabled needs a SUMO road (road.kind: sumo): the sources live in SUMO")
         return self
 
     @property

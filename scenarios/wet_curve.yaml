@@ -18,7 +18,16 @@ road:
     initial: dry
     events:
       - {kind: rain, t_s: 0.0, intensity_mm_h: 6.0, edges: [curve], transition_s: 8.0}
+v2x:
+  enabled: true
+  preview_m: 150.0
+  # a roadside unit at the curve entry measures the curve's friction and warns below mu 0.8
+  rsus:
+    - {name: rsu_curve, station_id: 101, at_s_m: 290.0, watches: [curve], rate_hz: 2.0, warn_below_mu: 0.8}
+  vehicles: {rate_hz: 10.0, equipped_share: 0.5}
+  weather_service: {rate_hz: 0.2}
 controller:
   kind: hybrid
   sac: {seed: 0}
-scheduler: {kind: fixed, lambda_nom: 12.0}
+  mpc: {v2x_adapted: true}
+scheduler: {kind: all, lambda_nom: 12.0}

@@ -1,0 +1,68 @@
+"""The scenario's `v2x:` section: who broadcasts, over which channel, and what the ego trusts.
+
+Roadside units are placed by route position (`at_s_m`, `lateral_m`) and watch route
+edges by id; the SUMO route geometry turns that into the v2x package's plain
+configuration when the episode starts. Every legitimate source signs with an
+Ed25519 key derived from `key_seed`; the ego's trust list is exactly those keys.
+Spoofers sign with keys nobody trusts.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from v2x.bus import BusConfig
+from v2x.channel import ChannelConfig
+from v2x.security import VerifierConfig
+from v2x.sources import VehicleReporterConfig, WeatherServiceConfig
+from v2x.world_model import WorldModelConfig
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class RsuSpec(_Strict):
+    """A roadside unit beside the route that measures the friction of the edges it watches."""
+
+    name: str = Field(pattern=r"^[A-Za-z0-9_-]+$")
+    station_id: Annotated[int, Field(ge=0, le=2**32 - 1)]
+    at_s_m: float = Field(ge=0, description="its position along the ego's route")
+    lateral_m: float = Field(8.0, description="its offset from the road centre line (> 0 left)")
+    watches: tuple[str, ...] = Field(min_length=1, description="route edge ids it measures")
+    range_m: float = Field(500.0, gt=0)
+    rate_hz: float = Field(2.0, gt=0, le=100)
+    mu_noise_sigma: float = Field(0.05, ge=0, le=1)
+    warn_below_mu: float | None = Field(None, gt=0)
+    validity_duration_s: float = Field(10.0, gt=0)
+    key_seed: str | None = None  # None: "cosim-<name>"
+
+
+class SpooferSpec(_Strict):
+    """An attacker that broadcasts 'dry road' friction reports for a stretch of the route with an untrusted key."""
+
+    name: str = Field("spoofer", pattern=r"^[A-Za-z0-9_-]+$")
+    station_id: Annotated[int, Field(ge=0, le=2**32 - 1)] = 666
+    key_seed: str = "untrusted-spoofer"
+    s_range_m: tuple[float, float] = Field(description="the stretch of route it claims is dry")
+    mu: float = Field(1.0, ge=0, le=2)
+    rate_hz: float = Field(10.0, gt=0, le=1000)
+
+
+class V2XConfig(_Strict):
+    enabled: bool = False
+    mode: Literal["embedded", "split"] = "embedded"
+    preview_m: float = Field(150.0, gt=0, description="friction ahead counts within this distance")
+    rsus: tuple[RsuSpec, ...] = ()
+    vehicles: VehicleReporterConfig | None = VehicleReporterConfig()
+    vehicles_key_seed: str = "cosim-vehicles"
+    weather_service: WeatherServiceConfig | None = WeatherServiceConfig()
+    weather_key_seed: str = "cosim-weather"
+    weather_radius_m: float = Field(1000.0, gt=0, description="the service reports the worst surface this far ahead")
+    channel: ChannelConfig = ChannelConfig()
+    spoofers: tuple[SpooferSpec, ...] = ()
+    verifier: VerifierConfig = VerifierConfig()
+    world_model: WorldModelConfig = WorldModelConfig()
+    bus: BusConfig = BusConfig()
