@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import subprocess
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -44,11 +46,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     overrides = [*args.set, "road.gui=true"] if args.gui else args.set
     scenario = load_scenario(args.scenario, overrides)
+    if (args.split or args.connect) and scenario.road.kind != "sumo":
+        raise CosimError(f"{args.scenario}: split mode needs a SUMO road (road.kind: sumo), got {scenario.road.kind!r}")
     out = Path(args.out) if args.out else default_run_dir(scenario)
     results = []
     specs = scenario.episodes()
-    for spec in progress(specs, desc=scenario.name, disable=len(specs) < 4):
-        results.append(run_episode(scenario, spec))
+    with world_session(args, overrides) as session:
+        for spec in progress(specs, desc=scenario.name, disable=len(specs) < 4):
+            results.append(run_episode(scenario, spec, session))
     doc = write_run(scenario, results, out)
     print(metrics_table(doc["episodes"]))
     print(f"run folder: {out}")
@@ -91,6 +96,43 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
     return 0
 
 
+@contextlib.contextmanager
+def world_session(args: argparse.Namespace, overrides: list[str]):
+    """None (everything in this process), or a Zenoh session to the world process (--split, --connect)."""
+    if not (args.split or args.connect):
+        yield None
+        return
+    from cosim.split import spawn_world
+    from v2x.errors import V2XError
+    from v2x.sessions import open_session
+
+    proc = None
+    endpoint = args.connect
+    if args.split:
+        proc, endpoint = spawn_world(args.scenario, overrides)
+    try:
+        try:
+            session = open_session(connect=[endpoint])
+        except V2XError as exc:
+            raise CosimError(f"--connect {endpoint}: {exc}") from None
+        try:
+            yield session
+        finally:
+            session.close()
+    finally:
+        if proc is not None:
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+
+def _cmd_world(args: argparse.Namespace) -> int:
+    from cosim.split import serve_world
+
+    return serve_world(args.scenario, args.set, args.listen)
+
+
 def progress(items, desc: str, disable: bool = False):
     from tqdm import tqdm
 
@@ -107,7 +149,18 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override a scenario field, e.g. --set controller.kind=mpc (repeatable)")
     run.add_argument("--gui", action="store_true", help="show the run in sumo-gui (TraCI; SUMO roads only)")
+    where = run.add_mutually_exclusive_group()
+    where.add_argument("--split", action="store_true",
+                       help="split mode: SUMO and the V2X sources in a second process, over Zenoh TCP")
+    where.add_argument("--connect", default=None, metavar="ENDPOINT",
+                       help="split mode against `cosim world` elsewhere, e.g. tcp/10.0.0.2:7447")
     run.set_defaults(func=_cmd_run)
+
+    world = sub.add_parser("world", help="serve the SUMO/V2X side of a scenario to `cosim run --connect`")
+    world.add_argument("scenario")
+    world.add_argument("--listen", default="tcp/127.0.0.1:7447", metavar="ENDPOINT")
+    world.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    world.set_defaults(func=_cmd_world)
 
     rep = sub.add_parser("reproduce", help="the paper's Tables 2-5 and Fig. 1 as degenerate scenarios")
     rep.add_argument("--out", default="runs/reproduce")

@@ -51,14 +51,17 @@ class TraceRecorder:
         return {key: col[: self.rows] for key, col in self.columns.items()}
 
 
-def run_episode(scenario: Scenario, spec: EpisodeSpec) -> EpisodeResult:
-    """Run one episode; a CosimError mid-run is kept in `error` with the partial trace."""
+def run_episode(scenario: Scenario, spec: EpisodeSpec, session=None) -> EpisodeResult:
+    """Run one episode; a CosimError mid-run is kept in `error` with the partial trace.
+
+    `session`: a Zenoh session connected to a world process (split mode, `cosim.split`).
+    """
     from cosim.errors import CosimError
 
     steps = scenario.n_steps
     controller = registry.build_controller(scenario)
     scheduler = registry.build_scheduler(scenario)
-    road = registry.build_road(scenario, spec)
+    road, link = registry.build_world(scenario, spec, session)
     plant = Plant(scenario.params(), scenario.plant, episode_rng(spec))
     n_preview = registry.preview_steps(scenario)
     rec = TraceRecorder(steps)
@@ -69,15 +72,15 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec) -> EpisodeResult:
     error = None
     k = 0
     t_loop = 0.0
-    link = None
     summary = None
     try:
         road.start()
-        link = registry.build_v2x(scenario, spec, road)
+        if link is not None:
+            link.start(road.route_geometry())
         t_loop = time.perf_counter()
         for k in range(steps):
             sample = road.advance(k)
-            v2x = link.step(k, road.last) if link is not None else None
+            v2x = link.step(k, sample) if link is not None else None
             friction = v2x.friction_ahead if v2x is not None else None
             lam = scheduler.update(SchedulerInputs(
                 t_s=sample.t_s, x=x, delta_prev_rad=delta_prev, kappa_prev=kappa_prev, friction_ahead=friction,
@@ -99,12 +102,15 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec) -> EpisodeResult:
         error = str(exc)
     finally:
         if link is not None:
-            summary = {"v2x": link.summary()}
+            summary = link.summary()
             link.close()
         road.close()
     route_xy = road.route_xy()
     rec.record(k, {"t": k * scenario.dt_s, **dict(zip(STATE_COLUMNS, x, strict=True))})
     trace = rec.result()
+    if summary is not None:  # what the world side sent, as the trace has it (the same in split mode)
+        sent = {c: int(np.nansum(trace[c])) for c in ("v2x_sent", "v2x_lost", "v2x_dropped") if c in trace}
+        summary = {"v2x": {**summary, "sent": sent}}
     e_y = trace["e_y"][1:]
     delta = trace["delta"][:-1] if "delta" in trace else np.zeros(0)
     metrics = episode_metrics(e_y, delta) if len(e_y) else {}

@@ -84,10 +84,27 @@ def build_road(scenario, spec) -> Road:
     return ROADS[scenario.road.kind](scenario, spec)
 
 
-def build_v2x(scenario, spec, road):
-    """The episode's V2X link (None when `v2x.enabled` is false); the road must already be started."""
-    if not scenario.v2x.enabled:
-        return None
-    from cosim.v2x_link import EmbeddedV2X
+def build_world(scenario, spec, session=None):
+    """The episode's road (with the world side of V2X) and the ego's V2X end (or None).
 
-    return EmbeddedV2X(scenario.v2x, road, spec.seed, run_id=f"{scenario.name}-{spec.index}")
+    `session`: a Zenoh session to a world process (split mode); None runs everything here.
+    """
+    run_id = f"{scenario.name}-{spec.index}"
+    cfg = scenario.v2x
+    if session is not None:
+        from cosim.split import RemoteRoad
+
+        road = RemoteRoad(session, run_id)
+        if not cfg.enabled:
+            return road, None
+        from cosim.v2x_link import EgoV2X
+        from v2x.bus import BusSubscriber
+
+        subscriber = BusSubscriber(session, cfg.bus.model_copy(update={"run_id": run_id}))
+        return road, EgoV2X(cfg, subscriber, subscriber.close)
+    road = build_road(scenario, spec)
+    if not cfg.enabled:
+        return road, None
+    from cosim.v2x_link import embedded
+
+    return embedded(cfg, road, spec.seed, run_id)

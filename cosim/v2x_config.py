@@ -9,7 +9,7 @@ Spoofers sign with keys nobody trusts.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -48,12 +48,12 @@ class SpooferSpec(_Strict):
     key_seed: str = "untrusted-spoofer"
     s_range_m: tuple[float, float] = Field(description="the stretch of route it claims is dry")
     mu: float = Field(1.0, ge=0, le=2)
-    rate_hz: float = Field(10.0, gt=0, le=1000)
+    rate_hz: float = Field(10.0, gt=0, le=1e7)  # up to a 500 000-message burst per step: flood tests
+    active_s: tuple[float, float] = (0.0, float("inf"))  # when it transmits (episode time)
 
 
 class V2XConfig(_Strict):
     enabled: bool = False
-    mode: Literal["embedded", "split"] = "embedded"
     preview_m: float = Field(150.0, gt=0, description="friction ahead counts within this distance")
     rsus: tuple[RsuSpec, ...] = ()
     vehicles: VehicleReporterConfig | None = VehicleReporterConfig()

@@ -7,13 +7,13 @@ their lies; every message is signed, passed through the channel model and
 published with its delivery time, then the step's end marker.
 Ego side (`EgoSideV2X`): waits for the marker, verifies what is due, folds it into
 the world model and answers the scheduler's questions in plain data.
-`EmbeddedV2X` puts both in this process on two loopback Zenoh sessions.
+`V2XWorldRoad` runs the world side with the road (in this process, or in the world
+process of split mode); `EgoV2X` is the ego's end; `embedded` wires both here.
 """
 
 from __future__ import annotations
 
-from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from controllers.schedulers.base import FrictionAhead, WeatherNow
@@ -77,7 +77,10 @@ class Spoofer:
 
     def due(self, t_s: float) -> list[Outgoing]:
         out = []
-        for i in range(self._schedule.count_due(t_s)):
+        n = self._schedule.count_due(t_s)
+        if not self.spec.active_s[0] <= t_s < self.spec.active_s[1]:
+            return out
+        for i in range(n):
             x, y = self._points[i % len(self._points)]
             report = FrictionReport(station_id=self.spec.station_id, generation_time_s=float(t_s),
                                     position=Position(float(x), float(y)), lane_id="spoofed", mu=self.spec.mu,
@@ -122,7 +125,6 @@ class WorldSideV2X:
         signers = {name: Signer.from_seed(name, seed_text) for name, seed_text in key_seeds(config).items()}
         signers.update({s.name: Signer.from_seed(s.name, s.key_seed) for s in config.spoofers})
         self.side = PublisherSide(signers, ChannelModel(config.channel, seed), publisher)
-        self.totals: Counter[str] = Counter()
 
     def weather_state(self, t_s: float, s_m: float) -> WeatherState:
         worst, rain = "dry", 0.0
@@ -156,9 +158,7 @@ class WorldSideV2X:
             report = self.side.step(k, t, outgoing, (sample.x_m, sample.y_m))
         except V2XError as exc:
             raise CosimError(f"v2x: the bus failed at t={t:.2f} s: {exc}") from None
-        counts = {"v2x_sent": report.offered, "v2x_lost": report.lost_in_channel, "v2x_dropped": report.dropped_by_bus}
-        self.totals.update(counts)
-        return counts
+        return {"v2x_sent": report.offered, "v2x_lost": report.lost_in_channel, "v2x_dropped": report.dropped_by_bus}
 
 
 @dataclass
@@ -210,32 +210,85 @@ class EgoSideV2X:
         return {"receiver": dict(sorted(self.verifier.counts.items()))}
 
 
-class EmbeddedV2X:
-    """Both sides in this process on two Zenoh peer sessions over loopback (explicit endpoints, no scouting)."""
+class V2XWorldRoad:
+    """A SUMO road whose every advance also runs the world side of V2X; its counts join the road sample."""
 
-    def __init__(self, config: V2XConfig, road, seed: int, run_id: str) -> None:
-        from v2x.sessions import EmbeddedBus
+    def __init__(self, road, config: V2XConfig, seed: int, publisher_factory, owns_publisher: bool = True) -> None:
+        self.road, self.config, self.seed = road, config, seed
+        self._factory, self._owns = publisher_factory, owns_publisher
+        self.publisher = None
+        self.world: WorldSideV2X | None = None
 
-        bus_config = config.bus.model_copy(update={"run_id": run_id})
+    @property
+    def last(self):
+        return self.road.last
+
+    def start(self) -> None:
+        self.road.start()
         try:
-            self.bus = EmbeddedBus(bus_config, source_kinds(config))
+            self.publisher = self._factory()
+            self.publisher.wait_ready()
         except V2XError as exc:
-            raise CosimError(f"v2x: cannot open the Zenoh bus: {exc}") from None
-        try:
-            self.world = WorldSideV2X(config, road, seed, self.bus.publisher)
-            self.ego = EgoSideV2X(config, road.bridge.route, self.bus.subscriber)
-        except BaseException:
-            self.bus.close()
-            raise
+            raise CosimError(f"v2x: the bus did not come up: {exc}") from None
+        self.world = WorldSideV2X(self.config, self.road, self.seed, self.publisher)
 
-    def step(self, k: int, sample) -> EgoV2XStatus:
-        sent = self.world.step(k, sample)
-        status = self.ego.step(k, sample.t_s, sample.s_m)
-        status.trace.update(sent)
-        return status
+    def advance(self, k: int):
+        sample = self.road.advance(k)
+        counts = self.world.step(k, self.road.last)
+        return replace(sample, extra={**sample.extra, **counts})
 
-    def summary(self) -> dict[str, Any]:
-        return {**self.ego.summary(), "sent": dict(self.world.totals)}
+    def preview(self, s_m: float, n: int):
+        return self.road.preview(s_m, n)
+
+    def write_back(self, x) -> None:
+        self.road.write_back(x)
+
+    def route_geometry(self):
+        return self.road.route_geometry()
+
+    def route_xy(self):
+        return self.road.route_xy()
 
     def close(self) -> None:
-        self.bus.close()
+        try:
+            if self.publisher is not None and self._owns:
+                self.publisher.close()
+        finally:
+            self.road.close()
+
+
+class EgoV2X:
+    """The ego's end of the bus: the receiver, world model and scheduler inputs (built once the route is known)."""
+
+    def __init__(self, config: V2XConfig, subscriber, closer) -> None:
+        self.config, self.subscriber, self._closer = config, subscriber, closer
+        self.ego: EgoSideV2X | None = None
+
+    def start(self, route) -> None:
+        try:
+            self.subscriber.wait_ready()
+        except V2XError as exc:
+            raise CosimError(f"v2x: the bus did not come up: {exc}") from None
+        self.ego = EgoSideV2X(self.config, route, self.subscriber)
+
+    def step(self, k: int, sample) -> EgoV2XStatus:
+        return self.ego.step(k, sample.t_s, sample.s_m)
+
+    def summary(self) -> dict[str, Any]:
+        return self.ego.summary() if self.ego is not None else {}
+
+    def close(self) -> None:
+        self._closer()
+
+
+def embedded(config: V2XConfig, road, seed: int, run_id: str) -> tuple[V2XWorldRoad, EgoV2X]:
+    """Both ends in this process: two Zenoh peer sessions over loopback (explicit endpoints, no scouting)."""
+    from v2x.sessions import EmbeddedBus
+
+    bus_config = config.bus.model_copy(update={"run_id": run_id})
+    try:
+        bus = EmbeddedBus(bus_config, source_kinds(config))
+    except V2XError as exc:
+        raise CosimError(f"v2x: cannot open the Zenoh bus: {exc}") from None
+    world = V2XWorldRoad(road, config, seed, lambda: bus.publisher, owns_publisher=False)  # the bus closes it
+    return world, EgoV2X(config, bus.subscriber, bus.close)

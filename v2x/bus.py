@@ -143,6 +143,11 @@ class BusPublisher:
                 raise BusTimeoutError(f"run {self.config.run_id!r}: no ego-side subscriber after {timeout_s} s")
             time.sleep(0.001)
 
+    def has_room(self, source: str) -> bool:
+        """Whether ``source`` may still stage a message this step (a flood stops here, before any work)."""
+        staged = self._staged.get(source)
+        return staged is not None and len(staged) < self.config.max_per_source_per_step
+
     def publish(self, source: str, delivery_time_s: float, data: bytes) -> bool:
         """Stage one message for the current step; False (and counted in :attr:`dropped`) past the per-step bound."""
         staged = self._staged.get(source)

@@ -63,6 +63,10 @@ class PublisherSide:
             signer = self.signers.get(item.source)
             if signer is None:
                 raise V2XError(f"no signer for source {item.source!r}; signers: {sorted(self.signers)}")
+            if not self.bus.has_room(item.source):  # over the per-step bound: dropped before signing it
+                self.bus.dropped[item.source] += 1
+                dropped += 1
+                continue
             data = signer.sign(item.kind, encode(item.payload), t_s)
             distance_m = 0.0
             if item.tx_xy_m is not None and rx_xy_m is not None:

@@ -43,6 +43,9 @@ class SumoRoad:
     def close(self) -> None:
         self.bridge.close()
 
+    def route_geometry(self):
+        return self.bridge.route
+
     def route_xy(self) -> np.ndarray | None:
         try:
             return np.asarray(self.bridge.route.points_m)

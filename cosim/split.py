@@ -1,0 +1,236 @@
+"""Split mode: the SUMO/V2X side and the ego side as two processes (or hosts) over Zenoh TCP.
+
+World side (`serve_world`, `cosim world`): owns SUMO and the V2X sources. Per step k
+it applies the ego's state x_k (write-back), steps SUMO, publishes the road frame
+(t, s, kappa, mu, the curvature preview, ...) on `cosim/<run>/road` and the V2X
+frames with their lockstep marker on the bus. Ego side (`RemoteRoad` in the engine
+loop of `cosim run --connect`): takes road frame k, runs scheduler, controller and
+plant, publishes x_{k+1} on `cosim/<run>/ego`. Every number crosses as a MessagePack
+float64, the V2X bus is in lockstep and both sides run the same code with the same
+seeds, so the trace is byte-identical to the embedded run's.
+"""
+
+from __future__ import annotations
+
+import queue
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import msgspec
+import numpy as np
+
+from cosim.errors import CosimError
+from cosim.road import RoadSample
+
+TIMEOUT_S = 30.0
+
+
+class RouteInit(msgspec.Struct, array_like=True, frozen=True):
+    """The route's lanes and their shape points, so the ego side rebuilds the identical geometry."""
+
+    shapes: list[tuple[str, str, list[tuple[float, float]], float]]
+
+
+class RoadFrame(msgspec.Struct, array_like=True, frozen=True):
+    step: int
+    t_s: float
+    s_m: float
+    kappa: float
+    mu_true: float
+    preview: list[float]
+    extra: dict[str, float]
+    error: str = ""
+
+
+class EgoState(msgspec.Struct, array_like=True, frozen=True):
+    step: int
+    x: list[float]
+    done: bool = False
+
+
+def road_key(run_id: str) -> str:
+    return f"cosim/{run_id}/road"
+
+
+def ego_key(run_id: str) -> str:
+    return f"cosim/{run_id}/ego"
+
+
+def route_shapes(route) -> list[tuple[str, str, list[tuple[float, float]], float]]:
+    """Per-lane point slices of a built route: fed to build_route_geometry they rebuild it exactly."""
+    shapes = []
+    for span in route.lanes:
+        a = int(np.searchsorted(route.s_m, span.s0_m))
+        b = int(np.searchsorted(route.s_m, span.s1_m))
+        pts = [(float(x), float(y)) for x, y in route.points_m[a : b + 1]]
+        shapes.append((span.lane_id, span.edge_id, pts, float(span.sumo_length_m)))
+    return shapes
+
+
+class _Channel:
+    """One Zenoh publisher and one subscriber (into a queue) on a session, with readiness waits."""
+
+    def __init__(self, session, pub_key: str, sub_key: str, decoder: msgspec.msgpack.Decoder) -> None:
+        import zenoh
+
+        self._queue: queue.Queue = queue.Queue()
+        self._decoder = decoder
+        self.pub = session.declare_publisher(pub_key, congestion_control=zenoh.CongestionControl.BLOCK)
+        self.sub = session.declare_subscriber(sub_key, lambda s: self._queue.put(s.payload.to_bytes()))
+
+    def wait_matched(self, what: str) -> None:
+        deadline = time.monotonic() + TIMEOUT_S
+        while not getattr(self.pub.matching_status, "matching", False):
+            if time.monotonic() > deadline:
+                raise CosimError(f"split: no peer for {what} after {TIMEOUT_S:.0f} s")
+            time.sleep(0.001)
+
+    def get(self, what: str):
+        try:
+            data = self._queue.get(timeout=TIMEOUT_S)
+        except queue.Empty:
+            raise CosimError(f"split: no {what} from the other side after {TIMEOUT_S:.0f} s") from None
+        try:
+            return self._decoder.decode(data)
+        except msgspec.MsgspecError as exc:
+            raise CosimError(f"split: undecodable {what}: {exc}") from None
+
+    def close(self) -> None:
+        self.pub.undeclare()
+        self.sub.undeclare()
+
+
+ENCODER = msgspec.msgpack.Encoder()
+
+
+def serve_episode(scenario, spec, session) -> None:
+    """The world side of one episode: SUMO, V2X sources and the road frames, in lockstep with the ego."""
+    from cosim import registry
+    from cosim.v2x_link import V2XWorldRoad, source_kinds
+    from v2x.bus import BusPublisher
+
+    run_id = f"{scenario.name}-{spec.index}"
+    road = registry.build_road(scenario, spec)
+    if scenario.v2x.enabled:
+        bus_config = scenario.v2x.bus.model_copy(update={"run_id": run_id})
+        road = V2XWorldRoad(road, scenario.v2x, spec.seed,
+                            lambda: BusPublisher(session, bus_config, source_kinds(scenario.v2x)))
+    chan = _Channel(session, road_key(run_id), ego_key(run_id), msgspec.msgpack.Decoder(EgoState))
+    n_preview = registry.preview_steps(scenario)
+
+    def fail(k: int, exc: CosimError) -> None:
+        chan.pub.put(ENCODER.encode(RoadFrame(k, 0.0, 0.0, 0.0, 0.0, [], {}, str(exc))))
+
+    try:
+        chan.wait_matched("the road frames")
+        try:
+            road.start()
+        except CosimError as exc:
+            return fail(-1, exc)
+        chan.pub.put(ENCODER.encode(RouteInit(route_shapes(road.route_geometry()))))
+        for k in range(scenario.n_steps):
+            if k > 0:
+                state = chan.get("ego state")
+                if state.done:
+                    return
+                road.write_back(np.asarray(state.x))
+            try:
+                sample = road.advance(k)
+                preview = road.preview(sample.s_m, n_preview)
+            except CosimError as exc:
+                return fail(k, exc)
+            chan.pub.put(ENCODER.encode(RoadFrame(k, sample.t_s, sample.s_m, sample.kappa, sample.mu_true,
+                                                  [float(v) for v in preview], dict(sample.extra))))
+        chan.get("final ego state")
+    finally:
+        chan.close()
+        road.close()
+
+
+class RemoteRoad:
+    """The ego side's road: frames from the world process instead of a local SUMO."""
+
+    last = None
+
+    def __init__(self, session, run_id: str) -> None:
+        self._decoder_init = msgspec.msgpack.Decoder(RouteInit)
+        self._decoder_frame = msgspec.msgpack.Decoder(RoadFrame)
+        self._chan = _Channel(session, ego_key(run_id), road_key(run_id), msgspec.msgpack.Decoder())
+        self._frame: RoadFrame | None = None
+        self.route = None
+        self._k = 0
+
+    def _next(self, what: str) -> bytes:
+        try:
+            return self._chan._queue.get(timeout=TIMEOUT_S)
+        except queue.Empty:
+            raise CosimError(f"split: no {what} from the world side after {TIMEOUT_S:.0f} s") from None
+
+    def start(self) -> None:
+        from cosim.sumo.geometry import build_route_geometry
+
+        self._chan.wait_matched("the ego states")
+        data = self._next("route")
+        try:
+            init = self._decoder_init.decode(data)
+        except msgspec.MsgspecError:
+            frame = self._decoder_frame.decode(data)
+            raise CosimError(frame.error or "split: the world side failed to start") from None
+        self.route = build_route_geometry(init.shapes)
+
+    def advance(self, k: int) -> RoadSample:
+        frame = self._decoder_frame.decode(self._next(f"road frame {k}"))
+        if frame.error:
+            raise CosimError(frame.error)
+        if frame.step != k:
+            raise CosimError(f"split: expected road frame {k}, got {frame.step}")
+        self._frame, self._k = frame, k
+        return RoadSample(t_s=frame.t_s, s_m=frame.s_m, kappa=frame.kappa, mu_true=frame.mu_true,
+                          extra=dict(frame.extra))
+
+    def preview(self, s_m: float, n: int) -> np.ndarray:
+        return np.asarray(self._frame.preview[:n])
+
+    def write_back(self, x: np.ndarray) -> None:
+        self._chan.pub.put(ENCODER.encode(EgoState(self._k + 1, [float(v) for v in x])))
+
+    def close(self) -> None:
+        try:
+            self._chan.pub.put(ENCODER.encode(EgoState(self._k + 1, [], done=True)))
+        finally:
+            self._chan.close()
+
+    def route_geometry(self):
+        return self.route
+
+    def route_xy(self) -> np.ndarray | None:
+        return None if self.route is None else np.asarray(self.route.points_m)
+
+
+def serve_world(scenario_path: str, overrides: list[str], listen: str) -> int:
+    """`cosim world`: serve every episode of the scenario, in order, to one ego process."""
+    from cosim.scenario import load_scenario
+    from v2x.sessions import open_session
+
+    scenario = load_scenario(scenario_path, overrides)
+    session = open_session(listen=[listen])
+    try:
+        for spec in scenario.episodes():
+            serve_episode(scenario, spec, session)
+    finally:
+        session.close()
+    return 0
+
+
+def spawn_world(scenario_path: str, overrides: list[str]) -> tuple[subprocess.Popen, str]:
+    """Start `cosim world` for this scenario on a free loopback port; returns the process and its endpoint."""
+    from v2x.sessions import free_tcp_endpoint
+
+    endpoint = free_tcp_endpoint()
+    cmd = [sys.executable, "-m", "cosim.cli", "world", str(Path(scenario_path)), "--listen", endpoint]
+    for item in overrides:
+        cmd += ["--set", item]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    return proc, endpoint

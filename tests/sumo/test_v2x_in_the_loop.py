@@ -1,0 +1,110 @@
+"""V2X in the engine loop with real SUMO and a real Zenoh bus: determinism, split mode, security, floods."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.cli import main
+from cosim.episode import run_episode
+from cosim.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+WET = ROOT / "scenarios" / "wet_curve.yaml"
+SHORT = ["duration_s=16", "controller.kind=mpc"]
+
+
+def run(*overrides):
+    sc = load_scenario(WET, [*SHORT, *overrides])
+    res = run_episode(sc, sc.episodes()[0])
+    assert res.error is None, res.error
+    return res
+
+
+def cli(tmp_path, name, *extra):
+    out = tmp_path / name
+    argv = ["run", str(WET), "--out", str(out)]
+    for s in SHORT:
+        argv += ["--set", s]
+    assert main(argv + list(extra)) == 0
+    return out
+
+
+def test_messages_reach_the_world_model_and_the_scheduler():
+    res = run("scheduler.kind=v2x")
+    tr = res.trace
+    rx = res.summary["v2x"]["receiver"]
+    assert rx["accepted"] > 100 and res.summary["v2x"]["sent"]["v2x_sent"] >= rx["accepted"]
+    # before the curve the RSU's warning and the vehicles ahead tell the ego the wet friction ahead
+    ahead = np.isfinite(tr["mu_est"]) & (tr["s"] < 280) & (tr["s"] > 200)
+    assert np.any(ahead) and np.nanmin(tr["mu_est"][ahead]) < 0.7
+    assert np.nanmin(tr["lambda"]) < 12.0  # the V2X signal moved authority toward the MPC
+    assert np.nanmax(tr["mu_est_age"]) < 5.0
+
+
+def test_same_seed_same_bytes_and_split_mode_is_byte_identical(tmp_path):
+    a, b = cli(tmp_path, "a"), cli(tmp_path, "b")
+    split = cli(tmp_path, "split", "--split")
+    for f in ("trace.csv", "metrics.json"):
+        assert (a / f).read_bytes() == (b / f).read_bytes(), f
+        assert (a / f).read_bytes() == (split / f).read_bytes(), f
+    assert (a / "v2x_timeline.png").is_file() and (a / "route_map.png").is_file()
+
+
+def test_other_seed_other_channel():
+    a, b = run(), run("seed=1")
+    assert not np.array_equal(a.trace["v2x_lost"], b.trace["v2x_lost"]) or \
+        not np.array_equal(a.trace["mu_est"], b.trace["mu_est"], equal_nan=True)
+
+
+def test_spoofed_dry_road_messages_are_rejected_and_change_nothing():
+    clean = run("scheduler.kind=all", "controller.mpc.v2x_adapted=true")
+    spoofed = run("scheduler.kind=all", "controller.mpc.v2x_adapted=true",
+                  "v2x.spoofers=[{s_range_m: [280, 530], mu: 1.0, rate_hz: 20}]")
+    rx = spoofed.summary["v2x"]["receiver"]
+    assert rx["untrusted_key"] >= 20 * 15
+    assert rx["accepted"] == clean.summary["v2x"]["receiver"]["accepted"]
+    for col in ("e_y", "e_psi", "delta", "lambda", "mu_est", "mu_est_age"):
+        np.testing.assert_array_equal(spoofed.trace[col], clean.trace[col], err_msg=col)
+    assert spoofed.metrics == clean.metrics
+
+
+def test_blackout_information_goes_stale_and_lambda_returns_to_nominal_in_time():
+    sc = load_scenario(WET, [*SHORT, "scheduler.kind=v2x", "v2x.weather_service=null",
+                             "v2x.channel.outages=[{t_start_s: 6.0, t_end_s: 16.0}]"])
+    tr = run_episode(sc, sc.episodes()[0]).trace
+    assert np.nanmin(tr["lambda"][tr["t"] < 6.0]) < 12.0  # the wet curve ahead was reported before the blackout
+    assert np.all(tr["v2x_delivered"][(tr["t"] > 6.1) & (tr["t"] < 15.9)] == 0)
+    # reports expire after max_age_s; lambda then climbs back within recovery_time_s
+    limit = 6.0 + sc.scheduler.friction.max_age_s + sc.scheduler.recovery_time_s + 0.1
+    late = np.isfinite(tr["lambda"]) & (tr["t"] > limit)
+    assert np.all(tr["lambda"][late] == 12.0)
+
+
+@pytest.mark.slow
+def test_a_burst_of_100000_messages_does_not_stall_the_loop_nor_touch_its_state():
+    clean = run("duration_s=3")
+    burst = "v2x.spoofers=[{s_range_m: [100, 200], rate_hz: 2000000, active_s: [1.0, 1.04]}]"  # one step of 100 000
+    flooded = run("duration_s=3", burst)
+    sent = flooded.summary["v2x"]["sent"]
+    assert sent["v2x_sent"] - clean.summary["v2x"]["sent"]["v2x_sent"] == 100_000
+    assert sent["v2x_dropped"] == 100_000 - 64  # the per-source bound of one step, counted
+    assert flooded.summary["v2x"]["receiver"]["untrusted_key"] == 64
+    for col in ("e_y", "delta", "mu_est", "lambda"):  # the loop kept going and lost none of its own state
+        np.testing.assert_array_equal(flooded.trace[col], clean.trace[col], err_msg=col)
+    assert len(flooded.trace["t"]) == 61
+
+
+def test_a_source_at_ten_times_its_rate_keeps_the_loop_going():
+    fast = run("duration_s=5", "v2x.vehicles.rate_hz=100", "v2x.vehicles.equipped_share=1.0")
+    assert len(fast.trace["t"]) == 101 and fast.error is None
+    rx = fast.summary["v2x"]["receiver"]
+    assert rx["accepted"] > 0 and fast.summary["v2x"]["sent"]["v2x_sent"] >= rx["accepted"]
+
+
+def test_rejections_by_reason_are_in_metrics(tmp_path):
+    out = cli(tmp_path, "m", "--set", "v2x.spoofers=[{s_range_m: [280, 530]}]")
+    v2x = json.loads((out / "metrics.json").read_text())["episodes"][0]["v2x"]
+    assert v2x["receiver"]["untrusted_key"] > 0 and "bad_signature" in v2x["receiver"]
+    assert set(v2x["sent"]) == {"v2x_sent", "v2x_lost", "v2x_dropped"}
