@@ -59,21 +59,26 @@ def open_listener(attempts: int = 5) -> tuple[zenoh.Session, str]:
 
 
 class EmbeddedBus:
-    """Both ends in one process: two peer sessions connected over loopback TCP with explicit endpoints.
+    """Both ends in one process.
 
-    The ego session listens on a free ``tcp/127.0.0.1`` port, the publisher session connects to it;
-    both sides have completed :meth:`~BusPublisher.wait_ready` when the constructor returns.
-    Use as a context manager or call :meth:`close`.
+    By default one peer session (listening on a free ``tcp/127.0.0.1`` port, multicast scouting
+    off) carries both ends: Zenoh delivers within the session in ~30 µs per step, against
+    ~550 µs for two sessions over loopback TCP (``two_sessions=True``, where the publisher
+    session connects to the ego session's endpoint). Both sides have completed
+    :meth:`~BusPublisher.wait_ready` when the constructor returns. Use as a context manager
+    or call :meth:`close`.
     """
 
-    def __init__(self, config: BusConfig, sources: Mapping[str, MessageKind], first_step: int = 0) -> None:
+    def __init__(self, config: BusConfig, sources: Mapping[str, MessageKind], first_step: int = 0,
+                 two_sessions: bool = False) -> None:
         self._sessions: list[zenoh.Session] = []
         try:
             ego_session, self.endpoint = open_listener()
             self._sessions.append(ego_session)
-            self._sessions.append(open_session(connect=[self.endpoint]))
+            if two_sessions:
+                self._sessions.append(open_session(connect=[self.endpoint]))
             self.subscriber = BusSubscriber(ego_session, config, first_step)
-            self.publisher = BusPublisher(self._sessions[1], config, sources, first_step)
+            self.publisher = BusPublisher(self._sessions[-1], config, sources, first_step)
             self.publisher.wait_ready()
             self.subscriber.wait_ready()
         except BaseException:

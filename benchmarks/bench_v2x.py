@@ -1,0 +1,59 @@
+"""wet_curve with V2X on: co-simulation steps/s embedded and split, against the same run with V2X off.
+
+All in one process run (split spawns its world process like `cosim run --split`).
+The cost the bus adds per step = (V2X on - V2X off) per-step time. Run:
+`python benchmarks/bench_v2x.py [--controller mpc]`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from cosim.episode import run_episode
+from cosim.scenario import load_scenario
+from cosim.split import spawn_world
+from v2x.sessions import open_session
+
+STEPS = 2000
+
+
+def timed(scenario, session=None) -> float:
+    res = run_episode(scenario, scenario.episodes()[0], session)
+    assert res.error is None, res.error
+    return STEPS / res.loop_s
+
+
+def split_rate(overrides: list[str]) -> float:
+    scenario = load_scenario("scenarios/wet_curve.yaml", overrides)
+    proc, endpoint = spawn_world("scenarios/wet_curve.yaml", overrides)
+    session = open_session(connect=[endpoint])
+    try:
+        return timed(scenario, session)
+    finally:
+        session.close()
+        proc.wait(timeout=30)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--controller", default="mpc")
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    base = [f"controller.kind={args.controller}", f"steps={STEPS}", "duration_s=null"]
+    rows = {"V2X off (embedded)": [], "V2X on, embedded": [], "V2X on, split": []}
+    for _ in range(args.repeats):
+        rows["V2X off (embedded)"].append(timed(load_scenario("scenarios/wet_curve.yaml", [*base, "v2x.enabled=false"])))
+        rows["V2X on, embedded"].append(timed(load_scenario("scenarios/wet_curve.yaml", base)))
+        rows["V2X on, split"].append(split_rate(base))
+        time.sleep(0.5)
+    best = {k: max(v) for k, v in rows.items()}
+    off = best["V2X off (embedded)"]
+    print(f"wet_curve, {STEPS} steps, controller {args.controller}, best of {args.repeats}:")
+    for name, rate in best.items():
+        extra = "" if name.startswith("V2X off") else f"  bus + V2X add {1e6 / rate - 1e6 / off:6.1f} us/step"
+        print(f"  {name:<20} {rate:8.0f} steps/s  {1e6 / rate:7.1f} us/step{extra}")
+
+
+if __name__ == "__main__":
+    main()
