@@ -194,6 +194,7 @@ class MpcController:
             )
         self.osqp_solves = 0
         self.osqp_failures = 0
+        self.adapt_fallbacks = 0
 
     def reset(self) -> None:
         self.osqp_solves = 0
@@ -220,7 +221,14 @@ class MpcController:
         qp = self._adapted.get(key)
         if qp is None:
             model = tyre_model(self.params, key[0] * ADAPT_KAPPA_STEP, max(key[1] * ADAPT_MU_STEP, ADAPT_MU_STEP))
-            qp = self._adapted[key] = condense(model, self.weights)
+            try:
+                qp = condense(model, self.weights)
+            except np.linalg.LinAlgError:
+                # the reported friction cannot hold this curve (an axle saturates): there is no steady
+                # state to regulate about, so keep the nominal model and count it
+                self.adapt_fallbacks += 1
+                qp = self.nominal
+            self._adapted[key] = qp
         return qp
 
     def solve(self, obs: Observation) -> tuple[np.ndarray, bool]:
@@ -250,4 +258,4 @@ class MpcController:
     def act(self, obs: Observation) -> tuple[float, Info]:
         u, active = self.solve(obs)
         delta = float(u[0])
-        return delta, {"delta_mpc": delta, "qp_active": active}
+        return delta, {"delta_mpc": delta, "qp_active": active, "mpc_adapted": self.qp is not self.nominal}

@@ -60,7 +60,7 @@ class V2XConfig(_Strict):
     vehicles_key_seed: str = "cosim-vehicles"
     weather_service: WeatherServiceConfig | None = WeatherServiceConfig()
     weather_key_seed: str = "cosim-weather"
-    weather_radius_m: float = Field(1000.0, gt=0, description="the service reports the worst surface this far ahead")
+    weather_radius_m: float = Field(300.0, gt=0, description="the service reports the worst surface this far ahead")
     channel: ChannelConfig = ChannelConfig()
     spoofers: tuple[SpooferSpec, ...] = ()
     verifier: VerifierConfig = VerifierConfig()

@@ -16,5 +16,15 @@ road:
     initial: damp
     events:
       - {kind: surface, t_s: 0.0, state: ice, friction: 0.15, edges: [bend_wide], transition_s: 0.0}
-controller: {kind: hybrid}
+v2x:
+  enabled: true
+  # a roadside unit before the bend measures the iced edge and warns below mu 0.8; black
+  # ice is local, so no weather service knows of it
+  rsus:
+    - {name: rsu_bend, station_id: 201, at_s_m: 700.0, watches: [bend_wide], rate_hz: 2.0, warn_below_mu: 0.8}
+  vehicles: {rate_hz: 10.0, equipped_share: 0.5}
+  weather_service: null
+controller:
+  kind: hybrid
+  mpc: {v2x_adapted: true}
 scheduler: {kind: all, lambda_nom: 12.0}

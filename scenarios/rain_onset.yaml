@@ -15,5 +15,13 @@ road:
     initial: dry
     events:
       - {kind: rain, t_s: 5.0, intensity_mm_h: 12.0, transition_s: 20.0}
-controller: {kind: hybrid}
+v2x:
+  enabled: true
+  # no roadside units: the vehicles ahead report their friction readings, the weather
+  # service reports the rain and the surface state
+  vehicles: {rate_hz: 10.0, equipped_share: 0.5}
+  weather_service: {rate_hz: 0.2}
+controller:
+  kind: hybrid
+  mpc: {v2x_adapted: true}
 scheduler: {kind: all, lambda_nom: 12.0}

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import platform
+import shutil
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -186,6 +187,7 @@ def train_seed(
 
     out = weights_path(seed, weights_dir)
     save_actor(model, out)
+    shutil.copyfile(run_dir / "monitor.csv", out.with_name(f"seed_{seed}.returns.csv"))  # the episode returns
     actor = SacActor.from_file(out)
     provenance = {
         "seed": seed,
