@@ -43,7 +43,8 @@ def main() -> None:
     base = [f"controller.kind={args.controller}", f"steps={STEPS}", "duration_s=null"]
     rows = {"V2X off (embedded)": [], "V2X on, embedded": [], "V2X on, split": []}
     for _ in range(args.repeats):
-        rows["V2X off (embedded)"].append(timed(load_scenario("scenarios/wet_curve.yaml", [*base, "v2x.enabled=false"])))
+        off = load_scenario("scenarios/wet_curve.yaml", [*base, "v2x.enabled=false"])
+        rows["V2X off (embedded)"].append(timed(off))
         rows["V2X on, embedded"].append(timed(load_scenario("scenarios/wet_curve.yaml", base)))
         rows["V2X on, split"].append(split_rate(base))
         time.sleep(0.5)
