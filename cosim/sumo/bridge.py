@@ -214,6 +214,11 @@ class SumoBridge:
             msg = f"SUMO failed in moveToXY at t={self.last.t_s:.2f} s on {self._net_name()}: {exc}"
             raise CosimError(msg) from None
 
+    def lane_friction(self, lane_id: str) -> float:
+        """True μ of a route lane, as last written to SUMO (no SUMO call)."""
+        assert self._weather is not None
+        return self._weather.current(lane_id)
+
     def surface_friction(self, s_m: float | np.ndarray) -> float | np.ndarray:
         """True μ of the route lane at arc length(s) ``s_m``, as last written to SUMO (no SUMO call)."""
         assert self._weather is not None
