@@ -30,10 +30,14 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from controllers.sac.train import TrainConfig, train_seeds
+    from controllers.sac.train import TrainConfig, reevaluate, train_seeds
 
     config = TrainConfig(total_timesteps=args.steps)
     weights_dir = Path(args.weights_dir) if args.weights_dir else None
+    if args.evaluate_only:
+        for seed in parse_seeds(args.seeds):
+            print(f"seed {seed}: {reevaluate(seed, weights_dir)['final_evaluation_nominal']}")
+        return 0
     train_seeds(parse_seeds(args.seeds), Path(args.out), config, workers=args.workers, weights_dir=weights_dir,
                 command="cosim " + " ".join(sys.argv[1:]))
     return 0
@@ -186,6 +190,8 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--workers", type=int, default=2, help="seeds trained in parallel (one core each)")
     train.add_argument("--out", default="runs/train", help="checkpoints, monitor.csv, progress.log")
     train.add_argument("--weights-dir", default=None, help="where actors + provenance go (default: package weights)")
+    train.add_argument("--evaluate-only", action="store_true",
+                       help="recompute the nominal evaluation of committed actors (no training)")
     train.set_defaults(func=_cmd_train)
     return parser
 

@@ -208,6 +208,21 @@ def train_seed(
     return provenance
 
 
+def reevaluate(seed: int, weights_dir: Path | None = None) -> dict[str, Any]:
+    """Recompute a committed actor's nominal evaluation with the current numpy inference; update its provenance.
+
+    The evaluation is a function of the weights and of the inference code; after a change to the
+    latter, this keeps the provenance true without retraining.
+    """
+    from controllers.sac.inference import SacActor
+
+    prov_file = provenance_path(seed, weights_dir)
+    provenance = json.loads(prov_file.read_text())
+    provenance["final_evaluation_nominal"] = evaluate_nominal(SacActor.from_file(weights_path(seed, weights_dir)).act)
+    write_json(prov_file, provenance)
+    return provenance
+
+
 def _config_dict(config: TrainConfig) -> dict[str, Any]:
     d = asdict(config)
     d["net_arch"] = list(config.net_arch)
