@@ -35,15 +35,15 @@ class Strict(BaseModel):
 
 
 class VehicleConfig(Strict):
-    """Table 1 of the paper (the sample time is the scenario's `dt_s`)."""
+    """Table 1 of the paper, defaults from `VehicleParams` (the sample time is the scenario's `dt_s`)."""
 
-    mass_kg: Positive = 1600.0
-    yaw_inertia_kgm2: Positive = 2500.0
-    lf_m: Positive = 1.2
-    lr_m: Positive = 1.6
-    cf_n_per_rad: Positive = 80000.0
-    cr_n_per_rad: Positive = 80000.0
-    vx_mps: Positive = 15.0
+    mass_kg: Positive = VehicleParams.mass_kg
+    yaw_inertia_kgm2: Positive = VehicleParams.yaw_inertia_kgm2
+    lf_m: Positive = VehicleParams.lf_m
+    lr_m: Positive = VehicleParams.lr_m
+    cf_n_per_rad: Positive = VehicleParams.cf_n_per_rad
+    cr_n_per_rad: Positive = VehicleParams.cr_n_per_rad
+    vx_mps: Positive = VehicleParams.vx_mps
 
     def params(self, dt_s: float) -> VehicleParams:
         return VehicleParams(**self.model_dump(), dt_s=dt_s)
