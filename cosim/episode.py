@@ -70,7 +70,7 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, session=None) -> EpisodeR
     x = np.array(spec.x0, dtype=float)
     delta_prev = kappa_prev = 0.0
     error = None
-    k = 0
+    done = 0  # steps whose plant update happened: x is x_done
     t_loop = 0.0
     summary = None
     try:
@@ -94,9 +94,9 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, session=None) -> EpisodeR
                            "mu_true": sample.mu_true, **sample.extra, **scheduler.last_gains,
                            **(v2x.trace if v2x is not None else {})})
             x = plant.step(x, delta, sample.kappa, sample.mu_true)
+            done = k + 1
             road.write_back(x)
             delta_prev, kappa_prev = delta, sample.kappa
-        k = steps
         t_loop = time.perf_counter() - t_loop
     except CosimError as exc:
         error = str(exc)
@@ -106,7 +106,7 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, session=None) -> EpisodeR
             link.close()
         road.close()
     route_xy = road.route_xy()
-    rec.record(k, {"t": k * scenario.dt_s, **dict(zip(STATE_COLUMNS, x, strict=True))})
+    rec.record(done, {"t": done * scenario.dt_s, **dict(zip(STATE_COLUMNS, x, strict=True))})
     trace = rec.result()
     if summary is not None:  # what the world side sent, as the trace has it (the same in split mode)
         sent = {c: int(np.nansum(trace[c])) for c in ("v2x_sent", "v2x_lost", "v2x_dropped") if c in trace}
