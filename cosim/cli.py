@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import subprocess
 import sys
 from collections.abc import Callable
@@ -50,6 +51,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     overrides = [*args.set, "road.gui=true"] if args.gui else args.set
     scenario = load_scenario(args.scenario, overrides)
+    if args.gui and scenario.road.kind != "sumo":
+        raise CosimError(f"--gui: {args.scenario} has no SUMO road to show (road.kind: {scenario.road.kind!r})")
+    if args.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+        raise CosimError("--gui: sumo-gui needs a display and DISPLAY is not set (run headless without --gui)")
     if (args.split or args.connect) and scenario.road.kind != "sumo":
         raise CosimError(f"{args.scenario}: split mode needs a SUMO road (road.kind: sumo), got {scenario.road.kind!r}")
     out = Path(args.out) if args.out else default_run_dir(scenario)
