@@ -105,20 +105,24 @@ def condense(model: DiscreteModel, w: MpcWeights) -> CondensedQp:
     n = w.horizon
     delta_u, x_u = steady_state(replace(model, d=None), 1.0)
     delta_c, x_c = steady_state(model, 0.0)
-    a, b, e = model.A, model.B.reshape(4, 1), model.E.reshape(4, 1)
-    dconst = np.zeros((4, 1)) if model.d is None else model.d.reshape(4, 1)
+    a = model.A
+    dconst = np.zeros(4) if model.d is None else model.d
     powers = [np.eye(4)]
     for _ in range(n):
         powers.append(a @ powers[-1])
-    phi = np.vstack(powers[1:])
-    gamma = np.zeros((4 * n, n))
-    gamma_k = np.zeros((4 * n, n))
-    offset = np.zeros(4 * n)  # predicted states' response to the constant d
-    for i in range(n):
-        for j in range(i + 1):
-            gamma[4 * i : 4 * i + 4, j : j + 1] = powers[i - j] @ b
-            gamma_k[4 * i : 4 * i + 4, j : j + 1] = powers[i - j] @ e
-            offset[4 * i : 4 * i + 4] += (powers[i - j] @ dconst)[:, 0]
+    stack = np.stack(powers)  # A^0 .. A^N
+    phi = stack[1:].reshape(4 * n, 4)
+    # block (i, j) of Gamma is A^(i-j) B for j <= i (x_{i+1} from d_j); the same for E and d
+    ab, ae, ad = stack[:n] @ model.B, stack[:n] @ model.E, stack[:n] @ dconst
+    rows, cols = np.tril_indices(n)
+
+    def toeplitz(col_blocks: np.ndarray) -> np.ndarray:
+        blocks = np.zeros((n, n, 4))
+        blocks[rows, cols] = col_blocks[rows - cols]
+        return blocks.transpose(0, 2, 1).reshape(4 * n, n)
+
+    gamma, gamma_k = toeplitz(ab), toeplitz(ae)
+    offset = np.cumsum(ad, axis=0).reshape(4 * n)  # predicted states' response to the constant d
     # x_1..x_{N-1} weighted by Q, x_N by Q_f (x_0's term is a constant)
     qbar = np.diag(np.concatenate([np.tile(w.q_diag, n - 1), w.qf_diag]))
     diff = np.eye(n) - np.eye(n, k=-1)  # (D U)_i = d_i - d_{i-1}, with d_{-1} entering via e_0

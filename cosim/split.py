@@ -77,7 +77,8 @@ class _Channel:
 
         self._queue: queue.Queue = queue.Queue()
         self._decoder = decoder
-        self.pub = session.declare_publisher(pub_key, congestion_control=zenoh.CongestionControl.BLOCK)
+        # express: a per-step control message, sent at once rather than batched (latency, not throughput)
+        self.pub = session.declare_publisher(pub_key, congestion_control=zenoh.CongestionControl.BLOCK, express=True)
         self.sub = session.declare_subscriber(sub_key, lambda s: self._queue.put(s.payload.to_bytes()))
 
     def wait_matched(self, what: str) -> None:
