@@ -1,7 +1,7 @@
 """`cosim ablate`: scheduler variants x controllers x SAC seeds over a scenario suite, in parallel, resumable.
 
-A suite is a folder of scenario files or a YAML file listing them (`scenarios: [...]`,
-relative to the suite file). Each (scenario, controller, scheduler, SAC seed) is one
+A suite is a folder of scenario files, a YAML file listing them (`scenarios: [...]`,
+relative to the suite file), or one scenario file. Each (scenario, controller, scheduler, SAC seed) is one
 cell of the shared batch runner; only the hybrid varies with the scheduler. Writes
 `results.json`, `results.md` and plots (lambda(t), e_y(t) per variant; a chart of
 RMSE, max|e_y| and divergences per scheduler and scenario).
@@ -42,8 +42,12 @@ def suite_files(suite: Path) -> tuple[Path, ...]:
             doc = yaml.safe_load(suite.read_text()) or {}
         except yaml.YAMLError as exc:
             raise CosimError(f"{suite}: malformed YAML: {exc}") from None
-        if not isinstance(doc, dict) or not isinstance(doc.get("scenarios"), list):
-            raise CosimError(f"{suite}: expected a suite file with a list `scenarios:` of scenario files")
+        if not isinstance(doc, dict):
+            raise CosimError(f"{suite}: expected a suite file (`scenarios: [...]`) or a scenario file")
+        if "scenarios" not in doc:  # a scenario file on its own is a suite of one
+            return (suite,)
+        if not isinstance(doc["scenarios"], list):
+            raise CosimError(f"{suite}: `scenarios:` must be a list of scenario files")
         files = [suite.parent / str(p) for p in doc["scenarios"]]
     else:
         raise CosimError(f"{suite}: suite not found (expected a folder of scenarios or a suite YAML file)")
