@@ -1,7 +1,7 @@
 """SAC pieces: numpy actor vs SB3 predict (µs per action), and the env's raw step rate vs highway-env.
 
 Both comparisons run in this one process. Run: `python benchmarks/bench_sac.py`.
-Uses the committed actor of seed 0 when it exists (else a freshly initialised SB3 model).
+Both actors are the same freshly initialised SB3 model (the timing does not depend on the weights).
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Three loops over the same 2000 steps (100 s, the ego from s = 150 m): bare
 `simulationStep()`; the bridge alone (`step` + `set_lateral`); the whole engine
 loop of `cosim run` (SUMO, curvature preview, scheduler, hybrid MPC + SAC, plant,
-write-back, trace). Run: `python benchmarks/bench_sumo.py [--controller hybrid]`.
+write-back, trace), V2X off. Run: `python benchmarks/bench_sumo.py [--controller hybrid]`.
 """
 
 from __future__ import annotations
@@ -44,6 +44,7 @@ def main() -> None:
     args = parser.parse_args()
     scenario = load_scenario("scenarios/wet_curve.yaml",
                              [f"controller.kind={args.controller}", f"steps={STEPS}", "duration_s=null",
+                              "v2x.enabled=false",  # SUMO in the loop only; benchmarks/bench_v2x.py adds V2X
                               *sac_weights_override()])
     road = scenario.road
     rows = []
