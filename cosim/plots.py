@@ -11,6 +11,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
+def save(fig, path: Path) -> None:
+    """Write a figure byte-reproducibly (no software/date metadata) and release it."""
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110, metadata={"Software": None})
+    plt.close(fig)
+
+
 def _varies(results, key: str) -> bool:
     arrays = [r.trace[key] for r in results if key in r.trace]
     vals = np.concatenate(arrays) if arrays else np.zeros(0)
@@ -40,10 +48,7 @@ def plot_episodes(results, path: Path, title: str = "", labels: list[str] | None
         axes[0].legend(fontsize=8, ncol=min(4, len(labels)))
     if title:
         axes[0].set_title(title)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110, metadata={"Software": None})
-    plt.close(fig)
+    save(fig, path)
 
 
 def plot_ablation_traces(series: list[tuple[str, dict]], path: Path, title: str) -> None:
@@ -61,9 +66,7 @@ def plot_ablation_traces(series: list[tuple[str, dict]], path: Path, title: str)
         ax.grid(alpha=0.3)
     ax_e.legend(fontsize=7, ncol=4)
     ax_l.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110, metadata={"Software": None})
-    plt.close(fig)
+    save(fig, path)
 
 
 def plot_ablation_chart(rows: list[dict], path: Path) -> None:
@@ -85,9 +88,7 @@ def plot_ablation_chart(rows: list[dict], path: Path) -> None:
         ax.set_xticks(x, scenarios, fontsize=8, rotation=15)
         ax.grid(alpha=0.3, axis="y")
     axes[0].legend(fontsize=7, ncol=min(len(variants), 4))
-    fig.tight_layout()
-    fig.savefig(path, dpi=110, metadata={"Software": None})
-    plt.close(fig)
+    save(fig, path)
 
 
 def plot_route_map(result, path: Path, title: str = "", dry_mu: float = 0.95) -> None:
@@ -123,9 +124,7 @@ def plot_route_map(result, path: Path, title: str = "", dry_mu: float = 0.95) ->
     ax.grid(alpha=0.3)
     if title:
         ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110, metadata={"Software": None})
-    plt.close(fig)
+    save(fig, path)
 
 
 def plot_v2x_timeline(result, path: Path, title: str = "") -> None:
@@ -156,6 +155,4 @@ def plot_v2x_timeline(result, path: Path, title: str = "") -> None:
         ax.grid(alpha=0.3)
     if title:
         ax_mu.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110, metadata={"Software": None})
-    plt.close(fig)
+    save(fig, path)
