@@ -41,11 +41,11 @@ class Road(Protocol):
         """The route polyline (n x 2, m) for the map plot, or None for an analytic road."""
         ...
 
+    # SUMO-backed roads also have route_geometry() (the RouteGeometry V2X locates messages on)
+
 
 class StraightRoad:
     """kappa = 0 everywhere, constant friction; s advances at v_x."""
-
-    last = None  # no simulator sample behind it
 
     def __init__(self, mu: float, speed_mps: float, dt_s: float) -> None:
         self.mu, self.speed_mps, self.dt_s = mu, speed_mps, dt_s

@@ -153,8 +153,6 @@ def serve_episode(scenario, spec, session) -> None:
 class RemoteRoad:
     """The ego side's road: frames from the world process instead of a local SUMO."""
 
-    last = None
-
     def __init__(self, session, run_id: str) -> None:
         self._decoder_init = msgspec.msgpack.Decoder(RouteInit)
         self._decoder_frame = msgspec.msgpack.Decoder(RoadFrame)
