@@ -3,8 +3,11 @@
 Key expressions::
 
     cosim/<run>/v2x/{denm,friction,weather}/<source>   one Frame per message (delivery time inside)
-    cosim/<run>/step                                   StepMarker: step index + frames per source
+    cosim/<run>/v2x/step                               StepMarker: step index + frames per source
     cosim/<run>/ack                                    step index the ego side has finished (flow control)
+
+Frames and markers share one key space so that the ego side reads them, in order, from one
+:class:`~v2x.inbox.Inbox` on its own thread.
 
 Publisher side (:class:`BusPublisher`): stage the step's messages with :meth:`~BusPublisher.publish`
 (bounded per source, excess dropped and counted), then :meth:`~BusPublisher.end_step` puts the
@@ -23,8 +26,8 @@ ego's ack publisher likewise waits for the publisher side's ack subscriber.
 from __future__ import annotations
 
 import re
-import threading
 import time
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -33,6 +36,7 @@ import zenoh
 from pydantic import BaseModel, ConfigDict, Field
 
 from v2x.errors import BusTimeoutError, V2XError
+from v2x.inbox import Inbox
 from v2x.lockstep import (
     ACK_DECODER,
     ENCODER,
@@ -70,8 +74,8 @@ def data_key(run_id: str, kind: MessageKind, source: str) -> str:
 
 
 def step_key(run_id: str) -> str:
-    """``cosim/<run>/step``: the lockstep end-of-step marker."""
-    return f"cosim/{run_id}/step"
+    """``cosim/<run>/v2x/step``: the lockstep end-of-step marker."""
+    return f"cosim/{run_id}/v2x/step"
 
 
 def ack_key(run_id: str) -> str:
@@ -79,9 +83,13 @@ def ack_key(run_id: str) -> str:
     return f"cosim/{run_id}/ack"
 
 
-def _wait(cond: threading.Condition, predicate, timeout_s: float) -> bool:
-    with cond:
-        return cond.wait_for(predicate, timeout_s)
+def _origin(local: bool) -> zenoh.Locality:
+    """Where an inbox takes samples from: only this session when the other end is in it, else anywhere.
+
+    With both ends in one session the draining thread also fills the inbox, so a remote peer must
+    not be able to fill it up (a full FIFO would block that thread's own put for good).
+    """
+    return zenoh.Locality.SESSION_LOCAL if local else zenoh.Locality.ANY
 
 
 class BusPublisher:
@@ -97,10 +105,14 @@ class BusPublisher:
         ``{source name: message kind}``; names become key-expression chunks.
     first_step
         Index of the first step that will be published.
+    local
+        The ego side is in this same session (:class:`v2x.sessions.EmbeddedBus`): acks are taken
+        from this session only, and the marker is not sent express (nothing to flush).
     """
 
     def __init__(
-        self, session: zenoh.Session, config: BusConfig, sources: Mapping[str, MessageKind], first_step: int = 0
+        self, session: zenoh.Session, config: BusConfig, sources: Mapping[str, MessageKind], first_step: int = 0,
+        local: bool = False,
     ) -> None:
         bad = [s for s in sources if not _valid_source(s)]
         if bad:
@@ -111,27 +123,37 @@ class BusPublisher:
             s: session.declare_publisher(data_key(config.run_id, k, s), congestion_control=block)
             for s, k in sources.items()
         }
-        self._marker = session.declare_publisher(step_key(config.run_id), congestion_control=block, express=True)
-        self._cond = threading.Condition()
+        # express: the marker flushes the step's batched frames to a remote ego side at once
+        self._marker = session.declare_publisher(step_key(config.run_id), congestion_control=block,
+                                                 express=not local)
         self._acked = first_step - 1
-        self._ack_sub = None
-        if config.max_steps_ahead is not None:
-            self._ack_sub = session.declare_subscriber(ack_key(config.run_id), self._on_ack)
+        self._acks = None
+        if config.max_steps_ahead is not None:  # one ack per step; the ego is at most `ahead` + 1 behind
+            key = ack_key(config.run_id)
+            self._acks = Inbox(session, key, key, capacity=config.max_steps_ahead + 64, origin=_origin(local))
         self._staged: dict[str, list[Frame]] = {s: [] for s in sources}
         self._seq = dict.fromkeys(sources, 0)
         self._next_step = first_step
         self.published = dict.fromkeys(sources, 0)
         self.dropped = dict.fromkeys(sources, 0)
 
-    def _on_ack(self, sample: zenoh.Sample) -> None:
+    def _take_ack(self, data: bytes) -> None:
         try:
-            step = ACK_DECODER.decode(sample.payload.to_bytes())
+            step = ACK_DECODER.decode(data)
         except msgspec.MsgspecError:
             return
-        with self._cond:
-            if step > self._acked:
-                self._acked = step
-                self._cond.notify_all()
+        self._acked = max(self._acked, step)
+
+    def _await_ack(self, step: int, timeout_s: float) -> None:
+        """Take the acks that are in; block until ``step`` is acknowledged (BusTimeoutError after ``timeout_s``)."""
+        while (item := self._acks.poll()) is not None:
+            self._take_ack(item[1])
+        deadline = time.monotonic() + timeout_s
+        while self._acked < step:
+            item = self._acks.wait(deadline)
+            if item is None:
+                raise BusTimeoutError(f"run {self.config.run_id!r}: ego side did not acknowledge step {step}")
+            self._take_ack(item[1])
 
     def wait_ready(self, timeout_s: float | None = None) -> None:
         """Block until every data publisher and the marker publisher match a subscriber."""
@@ -168,10 +190,8 @@ class BusPublisher:
         """
         if step != self._next_step:
             raise V2XError(f"end_step({step}) out of order: expected step {self._next_step}")
-        ahead = self.config.max_steps_ahead
-        if ahead is not None and not _wait(self._cond, lambda: self._acked >= step - 1 - ahead,
-                                           self.config.barrier_timeout_s):
-            raise BusTimeoutError(f"run {self.config.run_id!r}: ego side did not acknowledge step {step - 1 - ahead}")
+        if self._acks is not None:
+            self._await_ack(step - 1 - self.config.max_steps_ahead, self.config.barrier_timeout_s)
         counts: dict[str, int] = {}
         for source, frames in self._staged.items():
             if frames:
@@ -187,18 +207,15 @@ class BusPublisher:
 
     def flush(self, timeout_s: float | None = None) -> None:
         """Wait until the ego side acknowledged the last ended step (no-op without flow control)."""
-        if self._ack_sub is None:
-            return
-        last = self._next_step - 1
-        if not _wait(self._cond, lambda: self._acked >= last, timeout_s or self.config.barrier_timeout_s):
-            raise BusTimeoutError(f"run {self.config.run_id!r}: ego side did not acknowledge step {last}")
+        if self._acks is not None:
+            self._await_ack(self._next_step - 1, timeout_s or self.config.barrier_timeout_s)
 
     def close(self) -> None:
-        """Undeclare publishers and the ack subscriber (the session stays open)."""
+        """Undeclare publishers and the ack inbox (the session stays open)."""
         for pub in (*self._pubs.values(), self._marker):
             pub.undeclare()
-        if self._ack_sub is not None:
-            self._ack_sub.undeclare()
+        if self._acks is not None:
+            self._acks.close()
 
 
 def _matching(publisher: zenoh.Publisher) -> bool:
@@ -236,52 +253,76 @@ class BusSubscriber:
         Bus parameters (same as the publisher side's).
     first_step
         Index of the first step :meth:`wait_step` will be called with.
+    local
+        The publisher side is in this same session (:class:`v2x.sessions.EmbeddedBus`). Its
+        frames are then read from a session-local inbox, and whatever a remote peer sends on the
+        bus's keys arrives through a callback and is staged (and counted) like any frame.
+
+    Not thread-safe: every method is called from the thread that runs the ego side.
     """
 
-    def __init__(self, session: zenoh.Session, config: BusConfig, first_step: int = 0) -> None:
+    def __init__(self, session: zenoh.Session, config: BusConfig, first_step: int = 0, local: bool = False) -> None:
         self.config = config
+        run = config.run_id
         window = (config.max_steps_ahead if config.max_steps_ahead is not None else 64) + 2
         self._staging = StepStaging(first_step, window, config.max_per_source_per_step, config.max_sources)
         self._pending = PendingQueue(config.max_pending_per_source)
-        self._cond = threading.Condition()
         self._frames_taken = 0
-        self._data_prefix = f"cosim/{config.run_id}/v2x/"
-        self._sub_data = session.declare_subscriber(f"cosim/{config.run_id}/v2x/**", self._on_data)
-        self._sub_step = session.declare_subscriber(step_key(config.run_id), self._on_marker)
+        self._data_prefix = f"cosim/{run}/v2x/"
+        self._marker_key = step_key(run)
+        # What staging can hold over its window, plus the markers: a publisher that keeps to the
+        # per-step bounds never fills the FIFO between two drains.
+        capacity = window * (config.max_per_source_per_step * config.max_sources + 1)
+        self._inbox = Inbox(session, f"cosim/{run}/v2x/**", f"cosim/{run}/v2x/wake", capacity, _origin(local))
+        self._strangers: deque[tuple[str, bytes]] = deque()  # remote samples, in embedded mode
+        self._strangers_cap = capacity
+        self._strangers_over = self._strangers_over_counted = 0
+        self._stranger_sub = (
+            session.declare_subscriber(f"cosim/{run}/v2x/**", self._on_stranger, allowed_origin=zenoh.Locality.REMOTE)
+            if local else None
+        )
         self._ack = (
-            session.declare_publisher(ack_key(config.run_id), congestion_control=zenoh.CongestionControl.BLOCK,
-                                      express=True)
+            session.declare_publisher(ack_key(run), congestion_control=zenoh.CongestionControl.BLOCK, express=not local)
             if config.max_steps_ahead is not None else None
         )
 
-    # Zenoh callbacks run on Zenoh's threads: they must never raise, so anything unexpected in a
-    # sample is counted as a bad frame.
-    def _on_data(self, sample: zenoh.Sample) -> None:
+    def _on_stranger(self, sample: zenoh.Sample) -> None:
+        """On a Zenoh thread: only queue (deque appends are atomic); staging is the ego thread's."""
         try:
-            frame = FRAME_DECODER.decode(sample.payload.to_bytes())
-            key = str(sample.key_expr)
-            ok = key.startswith(self._data_prefix) and key.rsplit("/", 1)[-1] == frame.source
-        except Exception:  # see comment above
-            ok, frame = False, None
-        with self._cond:
-            if not ok or frame is None:
-                self._staging.drops["bad_frame"] += 1
-                return
-            self._staging.add_frame(frame)
-            if frame.step == self._staging.next_step:
-                self._cond.notify_all()
+            if len(self._strangers) < self._strangers_cap:
+                self._strangers.append((str(sample.key_expr), sample.payload.to_bytes()))
+            else:
+                self._strangers_over += 1  # only this thread writes it
+        except Exception:  # a Zenoh callback must never raise
+            pass
 
-    def _on_marker(self, sample: zenoh.Sample) -> None:
+    def _take(self, key: str, data: bytes) -> None:
+        """Stage one sample of the bus's key space (or count it as a bad frame)."""
+        staging = self._staging
         try:
-            marker = MARKER_DECODER.decode(sample.payload.to_bytes())
-        except Exception:  # never raise on a Zenoh thread
-            marker = None
-        with self._cond:
-            if marker is None:
-                self._staging.drops["bad_frame"] += 1
+            if key == self._marker_key:
+                staging.add_marker(MARKER_DECODER.decode(data))
                 return
-            self._staging.add_marker(marker)
-            self._cond.notify_all()
+            frame = FRAME_DECODER.decode(data)
+        except msgspec.MsgspecError:
+            staging.drops["bad_frame"] += 1
+            return
+        if key.startswith(self._data_prefix) and key.rsplit("/", 1)[-1] == frame.source:
+            staging.add_frame(frame)
+        else:
+            staging.drops["bad_frame"] += 1
+
+    def _drain(self) -> None:
+        """Stage everything that has arrived."""
+        while (item := self._inbox.poll()) is not None:
+            self._take(*item)
+        strangers = self._strangers
+        while strangers:
+            self._take(*strangers.popleft())
+        over = self._strangers_over - self._strangers_over_counted
+        if over:
+            self._staging.drops["staging_overflow"] += over
+            self._strangers_over_counted += over
 
     def wait_ready(self, timeout_s: float | None = None) -> None:
         """Block until the publisher side's ack subscriber is known (no-op without flow control)."""
@@ -302,13 +343,19 @@ class BusSubscriber:
         staging = self._staging
         if step != staging.next_step:
             raise V2XError(f"wait_step({step}) out of order: expected step {staging.next_step}")
-        timeout_s = self.config.barrier_timeout_s if timeout_s is None else timeout_s
-        with self._cond:
-            if not self._cond.wait_for(lambda: staging.complete(step), timeout_s):
-                raise BusTimeoutError(
-                    f"run {self.config.run_id!r}: step {step} incomplete after {timeout_s} s ({staging.missing(step)})"
-                )
-            frames = staging.take(step)
+        self._drain()
+        if not staging.complete(step):
+            timeout_s = self.config.barrier_timeout_s if timeout_s is None else timeout_s
+            deadline = time.monotonic() + timeout_s
+            while not staging.complete(step):
+                item = self._inbox.wait(deadline)
+                if item is not None:
+                    self._take(*item)
+                self._drain()  # strangers too, and a last look after a timeout
+                if item is None and not staging.complete(step):
+                    raise BusTimeoutError(f"run {self.config.run_id!r}: step {step} incomplete after "
+                                          f"{timeout_s} s ({staging.missing(step)})")
+        frames = staging.take(step)
         queued = sum(self._pending.push(f) for f in frames)
         self._frames_taken += len(frames)
         if self._ack is not None:
@@ -320,15 +367,15 @@ class BusSubscriber:
         return self._pending.release(now_s)
 
     def stats(self) -> BusStats:
-        """A snapshot of the counters."""
-        with self._cond:
-            drops = dict(self._staging.drops)
+        """A snapshot of the counters (after staging what has arrived)."""
+        self._drain()
+        drops = dict(self._staging.drops)
         return BusStats(self._frames_taken, drops, dict(self._pending.dropped), len(self._pending))
 
     def close(self) -> None:
-        """Undeclare subscribers and the ack publisher (the session stays open)."""
-        self._sub_data.undeclare()
-        self._sub_step.undeclare()
+        """Undeclare the inbox, the strangers' subscriber and the ack publisher (the session stays open)."""
+        self._inbox.close()
+        if self._stranger_sub is not None:
+            self._stranger_sub.undeclare()
         if self._ack is not None:
             self._ack.undeclare()
-

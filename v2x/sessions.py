@@ -62,9 +62,9 @@ class EmbeddedBus:
     """Both ends in one process.
 
     By default one peer session (listening on a free ``tcp/127.0.0.1`` port, multicast scouting
-    off) carries both ends: Zenoh delivers within the session in ~30 µs per step, against
-    ~550 µs for two sessions over loopback TCP (``two_sessions=True``, where the publisher
-    session connects to the ego session's endpoint). Both sides have completed
+    off) carries both ends, and Zenoh hands each put to the ego side's inbox before it returns
+    (no thread in between); ``two_sessions=True`` connects a second, publisher session to the
+    ego session's endpoint over loopback TCP instead. Both sides have completed
     :meth:`~BusPublisher.wait_ready` when the constructor returns. Use as a context manager
     or call :meth:`close`.
     """
@@ -77,8 +77,9 @@ class EmbeddedBus:
             self._sessions.append(ego_session)
             if two_sessions:
                 self._sessions.append(open_session(connect=[self.endpoint]))
-            self.subscriber = BusSubscriber(ego_session, config, first_step)
-            self.publisher = BusPublisher(self._sessions[-1], config, sources, first_step)
+            local = not two_sessions
+            self.subscriber = BusSubscriber(ego_session, config, first_step, local=local)
+            self.publisher = BusPublisher(self._sessions[-1], config, sources, first_step, local=local)
             self.publisher.wait_ready()
             self.subscriber.wait_ready()
         except BaseException:
