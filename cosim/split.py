@@ -12,7 +12,6 @@ seeds, so the trace is byte-identical to the embedded run's.
 
 from __future__ import annotations
 
-import queue
 import subprocess
 import sys
 import time
@@ -70,16 +69,17 @@ def route_shapes(route) -> list[tuple[str, str, list[tuple[float, float]], float
 
 
 class _Channel:
-    """One Zenoh publisher and one subscriber (into a queue) on a session, with readiness waits."""
+    """One Zenoh publisher and one inbox (read on this thread, see :mod:`v2x.inbox`), with readiness waits."""
 
     def __init__(self, session, pub_key: str, sub_key: str, decoder: msgspec.msgpack.Decoder) -> None:
         import zenoh
 
-        self._queue: queue.Queue = queue.Queue()
+        from v2x.inbox import Inbox
+
         self._decoder = decoder
         # express: a per-step control message, sent at once rather than batched (latency, not throughput)
         self.pub = session.declare_publisher(pub_key, congestion_control=zenoh.CongestionControl.BLOCK, express=True)
-        self.sub = session.declare_subscriber(sub_key, lambda s: self._queue.put(s.payload.to_bytes()))
+        self._inbox = Inbox(session, sub_key, sub_key, capacity=64)  # the peers are at most a step apart
 
     def wait_matched(self, what: str) -> None:
         deadline = time.monotonic() + TIMEOUT_S
@@ -88,11 +88,14 @@ class _Channel:
                 raise CosimError(f"split: no peer for {what} after {TIMEOUT_S:.0f} s")
             time.sleep(0.001)
 
+    def next(self, what: str) -> bytes:
+        item = self._inbox.wait(time.monotonic() + TIMEOUT_S)
+        if item is None:
+            raise CosimError(f"split: no {what} from the other side after {TIMEOUT_S:.0f} s")
+        return item[1]
+
     def get(self, what: str):
-        try:
-            data = self._queue.get(timeout=TIMEOUT_S)
-        except queue.Empty:
-            raise CosimError(f"split: no {what} from the other side after {TIMEOUT_S:.0f} s") from None
+        data = self.next(what)
         try:
             return self._decoder.decode(data)
         except msgspec.MsgspecError as exc:
@@ -100,7 +103,7 @@ class _Channel:
 
     def close(self) -> None:
         self.pub.undeclare()
-        self.sub.undeclare()
+        self._inbox.close()
 
 
 ENCODER = msgspec.msgpack.Encoder()
@@ -161,17 +164,11 @@ class RemoteRoad:
         self.route = None
         self._k = 0
 
-    def _next(self, what: str) -> bytes:
-        try:
-            return self._chan._queue.get(timeout=TIMEOUT_S)
-        except queue.Empty:
-            raise CosimError(f"split: no {what} from the world side after {TIMEOUT_S:.0f} s") from None
-
     def start(self) -> None:
         from cosim.sumo.geometry import build_route_geometry
 
         self._chan.wait_matched("the ego states")
-        data = self._next("route")
+        data = self._chan.next("route")
         try:
             init = self._decoder_init.decode(data)
         except msgspec.MsgspecError:
@@ -180,7 +177,7 @@ class RemoteRoad:
         self.route = build_route_geometry(init.shapes)
 
     def advance(self, k: int) -> RoadSample:
-        frame = self._decoder_frame.decode(self._next(f"road frame {k}"))
+        frame = self._decoder_frame.decode(self._chan.next(f"road frame {k}"))
         if frame.error:
             raise CosimError(frame.error)
         if frame.step != k:

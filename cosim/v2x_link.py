@@ -13,8 +13,11 @@ process of split mode); `EgoV2X` is the ego's end; `embedded` wires both here.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import Any
+
+import numpy as np
 
 from controllers.schedulers.base import FrictionAhead, WeatherNow
 from cosim.errors import CosimError
@@ -122,16 +125,18 @@ class WorldSideV2X:
         self.vehicles = VehicleReporter(config.vehicles, seed) if config.vehicles is not None else None
         self.weather_service = WeatherService(config.weather_service) if config.weather_service is not None else None
         self.spoofers = [Spoofer(s, route) for s in config.spoofers]
+        self._profiles = [(span, self.weather.profile(span.edge_id, (span.s0_m, span.s1_m)))
+                          for span in route.lanes if not span.internal]  # compiled once: read every step
         signers = {name: Signer.from_seed(name, seed_text) for name, seed_text in key_seeds(config).items()}
         signers.update({s.name: Signer.from_seed(s.name, s.key_seed) for s in config.spoofers})
         self.side = PublisherSide(signers, ChannelModel(config.channel, seed), publisher)
 
     def weather_state(self, t_s: float, s_m: float) -> WeatherState:
         worst, rain = "dry", 0.0
-        for span in self.route.lanes:
-            if span.s1_m < s_m or span.s0_m > s_m + self.config.weather_radius_m or span.internal:
+        for span, profile in self._profiles:
+            if span.s1_m < s_m or span.s0_m > s_m + self.config.weather_radius_m:
                 continue
-            cond = self.weather.conditions_at(t_s, span.edge_id, (span.s0_m, span.s1_m))
+            cond = profile.conditions_at(t_s)
             rain = max(rain, cond.rain_mm_h)
             if SURFACE_ORDER.index(cond.state) > SURFACE_ORDER.index(worst):
                 worst = cond.state
@@ -161,24 +166,35 @@ class WorldSideV2X:
 
 
 class RouteLocator:
-    """(s, lateral offset) of a point against the route: nearest vertex by k-d tree, then the exact projection.
+    """(s, lateral offset) of a point against the route, exact, from a grid of the segments near each cell.
 
-    Every received message is located twice (plausibility, world-model bin); a global scan of
-    the polyline costs ~80 us, this ~10 us. The last few answers are kept (RSUs repeat positions).
+    Every received message is located twice (plausibility, world-model bin). Each cell of
+    ``cell_m`` lists the segments that come within ``margin_m`` of it, so the nearest of those is
+    the nearest of the route whenever it lies within ``margin_m``; farther points (and points in
+    no cell) take the search over the whole polyline. The last few answers are kept (RSUs repeat
+    positions).
     """
 
-    def __init__(self, route, window_m: float = 15.0, memo: int = 256) -> None:
-        from scipy.spatial import cKDTree
-
-        self.route, self.window_m, self._memo_size = route, window_m, memo
-        self._tree = cKDTree(route.points_m)
+    def __init__(self, route, cell_m: float = 10.0, margin_m: float = 20.0, memo: int = 256) -> None:
+        self.route, self.cell_m, self.margin_m, self._memo_size = route, cell_m, margin_m, memo
+        p0, p1 = route.points_m[:-1], route.points_m[1:]
+        lo = np.floor((np.minimum(p0, p1) - margin_m) / cell_m).astype(int)
+        hi = np.floor((np.maximum(p0, p1) + margin_m) / cell_m).astype(int)
+        cells: dict[tuple[int, int], list[int]] = {}
+        for j in range(len(p0)):
+            for cx in range(lo[j, 0], hi[j, 0] + 1):
+                for cy in range(lo[j, 1], hi[j, 1] + 1):
+                    cells.setdefault((cx, cy), []).append(j)
+        self._cells = {c: np.array(js) for c, js in cells.items()}
         self._memo: dict[tuple[float, float], tuple[float, float]] = {}
 
     def __call__(self, x: float, y: float) -> tuple[float, float]:
         hit = self._memo.get((x, y))
         if hit is None:
-            _, i = self._tree.query((x, y))
-            hit = self.route.project(x, y, s_hint_m=float(self.route.s_m[i]), window_m=self.window_m)
+            segments = self._cells.get((math.floor(x / self.cell_m), math.floor(y / self.cell_m)))
+            hit = None if segments is None else self.route.project_on(segments, x, y)
+            if hit is None or abs(hit[1]) > self.margin_m:
+                hit = self.route.project(x, y)
             if len(self._memo) >= self._memo_size:
                 self._memo.pop(next(iter(self._memo)))
             self._memo[(x, y)] = hit

@@ -5,6 +5,10 @@ measure the full state, and test the normalized innovation squared
 NIS_k = nu_k' S_k^-1 nu_k summed over a window of W steps against the chi^2(4W)
 level: a plant that behaves like the model (noise included) stays below it, a
 stiffness or friction mismatch shows up as a large innovation during transients.
+
+The covariance recursion does not depend on the data, so its gains are computed once, up to
+the step where P settles (steady state, to 1e-12 relative), and each update is only the
+state's share.
 """
 
 from __future__ import annotations
@@ -32,19 +36,38 @@ class ResidualSignal(Params):
     ratio_zero: float = Field(4.0, gt=1)  # windowed NIS / chi^2 level at which authority reaches the MPC
 
 
+def filter_gains(a: np.ndarray, qw: np.ndarray, rv: np.ndarray, p0: np.ndarray, rtol: float = 1e-12,
+                 max_steps: int = 10_000) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(S_k^-1, K_k) of the Kalman filter's updates k = 1, 2, ... until P_k settles; the last pair then holds.
+
+    P^-_k = A P_{k-1} A' + Q, S_k = P^-_k + R, K_k = P^-_k S_k^-1, P_k = (I - K_k) P^-_k.
+    """
+    gains, p, eye = [], p0, np.eye(len(p0))
+    for _ in range(max_steps):
+        p_pred = a @ p @ a.T + qw
+        s_inv = np.linalg.inv(p_pred + rv)
+        gain = p_pred @ s_inv
+        gains.append((s_inv, gain))
+        p_next = (eye - gain) @ p_pred
+        if np.max(np.abs(p_next - p)) <= rtol * np.max(np.abs(p)):
+            break
+        p = p_next
+    return gains
+
+
 class KalmanResidual:
     """Recursive filter state plus the NIS window; `update` returns the windowed NIS / chi^2 level."""
 
     def __init__(self, model: DiscreteModel, params: ResidualSignal = ResidualSignal()) -> None:
         self.model, self.params = model, params
-        self._qw = np.diag(np.square(params.process_sigma))
-        self._rv = np.diag(np.square(params.measurement_sigma))
+        rv = np.diag(np.square(params.measurement_sigma))
+        self._gains = filter_gains(model.A, np.diag(np.square(params.process_sigma)), rv, rv)
         self.level = float(chi2.ppf(params.confidence, 4 * params.window_steps))
         self.reset()
 
     def reset(self) -> None:
         self._x: np.ndarray | None = None
-        self._p = self._rv.copy()
+        self._k = 0
         self._window: deque[float] = deque(maxlen=self.params.window_steps)
         self.nis = 0.0
 
@@ -52,16 +75,12 @@ class KalmanResidual:
         if self._x is None:
             self._x = np.array(x_meas, dtype=float)
             return 0.0
-        a = self.model.A
+        s_inv, gain = self._gains[min(self._k, len(self._gains) - 1)]
+        self._k += 1
         x_pred = self.model.step(self._x, delta_prev, kappa_prev)
-        p_pred = a @ self._p @ a.T + self._qw
-        s = p_pred + self._rv
         nu = x_meas - x_pred
-        s_inv_nu = np.linalg.solve(s, nu)
-        self.nis = float(nu @ s_inv_nu)
-        gain = p_pred @ np.linalg.inv(s)
+        self.nis = float(nu @ s_inv @ nu)
         self._x = x_pred + gain @ nu
-        self._p = (np.eye(4) - gain) @ p_pred
         self._window.append(self.nis if np.isfinite(self.nis) else 0.0)
         return sum(self._window) / self.level if len(self._window) == self._window.maxlen else 0.0
 

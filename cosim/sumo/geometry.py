@@ -14,6 +14,7 @@ unbiased on arcs and exact on clothoids (θ quadratic in s, symmetric window).
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -79,6 +80,15 @@ class RouteGeometry:
     _lane_s0: np.ndarray = field(repr=False)
     _grid_s: np.ndarray = field(repr=False)
 
+    def __post_init__(self) -> None:
+        # plain-float copies for the scalar look-ups of every step (bisect and list indexing
+        # cost a fraction of numpy's per-call overhead)
+        for name, value in (("_points_list", [tuple(p) for p in self.points_m.tolist()]),
+                            ("_s_list", self.s_m.tolist()), ("_lane_s0_list", self._lane_s0.tolist()),
+                            ("_kappa_list", self.kappa_grid_per_m.tolist()),
+                            ("_heading_list", self.heading_grid_rad.tolist())):
+            object.__setattr__(self, name, value)
+
     @property
     def length_m(self) -> float:
         """Total route length (m)."""
@@ -89,16 +99,16 @@ class RouteGeometry:
         """Arc length of the κ/ψ grid points (m)."""
         return self._grid_s
 
-    def _grid_value(self, table: np.ndarray, s_m: float | np.ndarray) -> float | np.ndarray:
+    def _grid_value(self, table: np.ndarray, values: list[float], s_m: float | np.ndarray) -> float | np.ndarray:
         if isinstance(s_m, float | int):  # scalar fast path (the per-step calls): O(1) index
-            u = min(max(s_m / self.grid_step_m, 0.0), table.size - 1.0)
-            i = min(int(u), table.size - 2)
-            return float(table[i] + (u - i) * (table[i + 1] - table[i]))
+            u = min(max(s_m / self.grid_step_m, 0.0), len(values) - 1.0)
+            i = min(int(u), len(values) - 2)
+            return values[i] + (u - i) * (values[i + 1] - values[i])
         return np.interp(s_m, self._grid_s, table)
 
     def kappa_at(self, s_m: float | np.ndarray) -> float | np.ndarray:
         """Smoothed curvature κ(s) (1/m), linear between grid points, held beyond the ends."""
-        return self._grid_value(self.kappa_grid_per_m, s_m)
+        return self._grid_value(self.kappa_grid_per_m, self._kappa_list, s_m)
 
     def preview(self, s0_m: float, n: int, ds_m: float) -> np.ndarray:
         """κ at s0, s0+ds, ..., s0+(n-1)·ds (1/m), e.g. ``ds_m = v_x·Δt`` for an MPC horizon."""
@@ -106,28 +116,34 @@ class RouteGeometry:
 
     def heading_at(self, s_m: float | np.ndarray) -> float | np.ndarray:
         """Smoothed road heading ψ(s) (rad, from +x counter-clockwise, unwrapped)."""
-        return self._grid_value(self.heading_grid_rad, s_m)
+        return self._grid_value(self.heading_grid_rad, self._heading_list, s_m)
+
+    def point_at(self, s_m: float) -> tuple[float, float]:
+        """Point on the polyline at arc length s (clamped to the route): (x, y) in m."""
+        s_list, pts = self._s_list, self._points_list
+        j = min(max(bisect.bisect_right(s_list, s_m) - 1, 0), len(s_list) - 2)
+        seg = s_list[j + 1] - s_list[j]
+        w = 0.0 if seg <= 0.0 else min(max((s_m - s_list[j]) / seg, 0.0), 1.0)
+        (ax, ay), (bx, by) = pts[j], pts[j + 1]
+        return ax + w * (bx - ax), ay + w * (by - ay)
 
     def position_at(self, s_m: float | np.ndarray) -> np.ndarray:
         """Point on the polyline at arc length s: shape (2,) or (m, 2) (m)."""
         if isinstance(s_m, float | int):
-            j = min(max(int(np.searchsorted(self.s_m, s_m, side="right")) - 1, 0), self.s_m.size - 2)
-            seg = self.s_m[j + 1] - self.s_m[j]
-            w = 0.0 if seg <= 0.0 else min(max((s_m - self.s_m[j]) / seg, 0.0), 1.0)
-            return self.points_m[j] + w * (self.points_m[j + 1] - self.points_m[j])
+            return np.array(self.point_at(s_m))
         x = np.interp(s_m, self.s_m, self.points_m[:, 0])
         y = np.interp(s_m, self.s_m, self.points_m[:, 1])
         return np.stack([x, y], axis=-1)
 
     def offset_point(self, s_m: float, e_y_m: float) -> tuple[float, float]:
         """The point ``e_y_m`` to the left of the road (along the normal of ψ(s)) at s: (x, y) in m."""
-        psi = float(self.heading_at(s_m))
-        p = self.position_at(float(s_m))
-        return float(p[0]) - e_y_m * math.sin(psi), float(p[1]) + e_y_m * math.cos(psi)
+        psi = self.heading_at(float(s_m))
+        x, y = self.point_at(float(s_m))
+        return x - e_y_m * math.sin(psi), y + e_y_m * math.cos(psi)
 
     def lane_at(self, s_m: float) -> LaneSpan:
         """The lane covering s (the later one at a shared boundary; clamped to the route)."""
-        i = int(np.searchsorted(self._lane_s0, s_m, side="right")) - 1
+        i = bisect.bisect_right(self._lane_s0_list, s_m) - 1
         i = min(max(i, 0), len(self.lanes) - 1)
         # skip zero-length internal lanes: a vehicle is never placed on them
         while i > 0 and self.lanes[i].s1_m - self.lanes[i].s0_m <= 0.0:
@@ -154,7 +170,32 @@ class RouteGeometry:
             lo = max(int(np.searchsorted(self.s_m, s_hint_m - window_m)) - 1, 0)
             hi = min(int(np.searchsorted(self.s_m, s_hint_m + window_m)) + 1, self.s_m.size)
             hi = max(hi, lo + 2)
-        p0, p1 = self.points_m[lo : hi - 1], self.points_m[lo + 1 : hi]
+        return self.project_on(slice(lo, hi - 1), x_m, y_m)
+
+    def project_on(self, segments: slice | Sequence[int], x_m: float, y_m: float) -> tuple[float, float]:
+        """:meth:`project` over the given segments only (segment j runs from vertex j to j + 1).
+
+        A handful of segments is done in plain floats (numpy's per-call cost would be most of it).
+        """
+        idx = range(self.s_m.size - 1)[segments] if isinstance(segments, slice) else segments
+        if len(idx) > 8:
+            return self._project_many(np.asarray(idx), x_m, y_m)
+        pts, s_m = self._points_list, self._s_list
+        best = None
+        for j in idx:
+            (ax, ay), (bx, by) = pts[j], pts[j + 1]
+            dx, dy, rx, ry = bx - ax, by - ay, x_m - ax, y_m - ay
+            len2 = dx * dx + dy * dy
+            t = min(max((rx * dx + ry * dy) / len2, 0.0), 1.0) if len2 > 0.0 else 0.0
+            ox, oy = rx - t * dx, ry - t * dy
+            dist2 = ox * ox + oy * oy
+            if best is None or dist2 < best[0]:
+                best = (dist2, s_m[j] + t * math.sqrt(len2), dx * ry - dy * rx)
+        dist2, s, cross = best
+        return s, math.copysign(math.sqrt(dist2), cross)
+
+    def _project_many(self, idx: np.ndarray, x_m: float, y_m: float) -> tuple[float, float]:
+        p0, p1 = self.points_m[idx], self.points_m[idx + 1]
         d = p1 - p0
         seg_len2 = np.einsum("ij,ij->i", d, d)
         q = np.array([x_m, y_m])
@@ -163,7 +204,7 @@ class RouteGeometry:
         off = q - (p0 + t[:, None] * d)
         dist2 = np.einsum("ij,ij->i", off, off)
         j = int(np.argmin(dist2))
-        s = float(self.s_m[lo + j] + t[j] * np.sqrt(seg_len2[j]))
+        s = float(self.s_m[idx[j]] + t[j] * np.sqrt(seg_len2[j]))
         cross = d[j, 0] * rel[j, 1] - d[j, 1] * rel[j, 0]
         return s, float(np.copysign(np.sqrt(dist2[j]), cross))
 
