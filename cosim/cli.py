@@ -111,29 +111,30 @@ def world_session(args: argparse.Namespace, overrides: list[str]):
     if not (args.split or args.connect):
         yield None
         return
-    from cosim.split import spawn_world
+    from cosim.split import one_core, spawn_world
     from v2x.errors import V2XError
     from v2x.sessions import open_session
 
-    proc = None
-    endpoint = args.connect
-    if args.split:
-        proc, endpoint = spawn_world(args.scenario, overrides)
-    try:
+    with contextlib.ExitStack() as stack:
+        proc = None
+        endpoint = args.connect
+        if args.split:  # both processes on one core: the lockstep alternates between them
+            proc, endpoint = spawn_world(args.scenario, overrides, cpu=stack.enter_context(one_core()))
         try:
-            session = open_session(connect=[endpoint])
-        except V2XError as exc:
-            raise CosimError(f"--connect {endpoint}: {exc}") from None
-        try:
-            yield session
-        finally:
-            session.close()
-    finally:
-        if proc is not None:
             try:
-                proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+                session = open_session(connect=[endpoint])
+            except V2XError as exc:
+                raise CosimError(f"--connect {endpoint}: {exc}") from None
+            try:
+                yield session
+            finally:
+                session.close()
+        finally:
+            if proc is not None:
+                try:
+                    proc.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
 
 
 def _cmd_world(args: argparse.Namespace) -> int:

@@ -100,7 +100,8 @@ def build_world(scenario, spec, session=None):
         from cosim.v2x_link import EgoV2X
         from v2x.bus import BusSubscriber
 
-        subscriber = BusSubscriber(session, cfg.bus.model_copy(update={"run_id": run_id}))
+        # each ack is followed by the (express) ego state, which flushes it
+        subscriber = BusSubscriber(session, cfg.bus.model_copy(update={"run_id": run_id}), express=False)
         return road, EgoV2X(cfg, subscriber, subscriber.close)
     road = build_road(scenario, spec)
     if not cfg.enabled:

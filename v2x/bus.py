@@ -107,12 +107,16 @@ class BusPublisher:
         Index of the first step that will be published.
     local
         The ego side is in this same session (:class:`v2x.sessions.EmbeddedBus`): acks are taken
-        from this session only, and the marker is not sent express (nothing to flush).
+        from this session only.
+    express
+        Send the marker express, which flushes the step's batched frames to a remote ego side at
+        once. Not needed with both ends in one session, or when an express message follows it on
+        the same session anyway (split mode's road frame).
     """
 
     def __init__(
         self, session: zenoh.Session, config: BusConfig, sources: Mapping[str, MessageKind], first_step: int = 0,
-        local: bool = False,
+        local: bool = False, express: bool = True,
     ) -> None:
         bad = [s for s in sources if not _valid_source(s)]
         if bad:
@@ -123,9 +127,8 @@ class BusPublisher:
             s: session.declare_publisher(data_key(config.run_id, k, s), congestion_control=block)
             for s, k in sources.items()
         }
-        # express: the marker flushes the step's batched frames to a remote ego side at once
         self._marker = session.declare_publisher(step_key(config.run_id), congestion_control=block,
-                                                 express=not local)
+                                                 express=express and not local)
         self._acked = first_step - 1
         self._acks = None
         if config.max_steps_ahead is not None:  # one ack per step; the ego is at most `ahead` + 1 behind
@@ -257,11 +260,15 @@ class BusSubscriber:
         The publisher side is in this same session (:class:`v2x.sessions.EmbeddedBus`). Its
         frames are then read from a session-local inbox, and whatever a remote peer sends on the
         bus's keys arrives through a callback and is staged (and counted) like any frame.
+    express
+        Send the acks express (at once). Not needed with both ends in one session, or when an
+        express message follows each ack on the same session anyway (split mode's ego state).
 
     Not thread-safe: every method is called from the thread that runs the ego side.
     """
 
-    def __init__(self, session: zenoh.Session, config: BusConfig, first_step: int = 0, local: bool = False) -> None:
+    def __init__(self, session: zenoh.Session, config: BusConfig, first_step: int = 0, local: bool = False,
+                 express: bool = True) -> None:
         self.config = config
         run = config.run_id
         window = (config.max_steps_ahead if config.max_steps_ahead is not None else 64) + 2
@@ -282,7 +289,8 @@ class BusSubscriber:
             if local else None
         )
         self._ack = (
-            session.declare_publisher(ack_key(run), congestion_control=zenoh.CongestionControl.BLOCK, express=not local)
+            session.declare_publisher(ack_key(run), congestion_control=zenoh.CongestionControl.BLOCK,
+                                      express=express and not local)
             if config.max_steps_ahead is not None else None
         )
 

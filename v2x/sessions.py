@@ -27,10 +27,6 @@ def session_config(listen: Sequence[str] = (), connect: Sequence[str] = ()) -> z
     config.insert_json5("scouting/delay", "0")
     config.insert_json5("listen/endpoints", msgspec.json.encode(list(listen)).decode())
     config.insert_json5("connect/endpoints", msgspec.json.encode(list(connect)).decode())
-    import os
-    if os.environ.get("ZLL"):
-        config.insert_json5("transport/unicast/lowlatency", "true")
-        config.insert_json5("transport/unicast/qos/enabled", "false")
     return config
 
 

@@ -1,6 +1,9 @@
 """V2X in the engine loop with real SUMO and a real Zenoh bus: determinism, split mode, security, floods."""
 
 import json
+import os
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -9,6 +12,7 @@ import pytest
 from cosim.cli import main
 from cosim.episode import run_episode
 from cosim.scenario import load_scenario
+from cosim.split import one_core, spawn_world
 
 ROOT = Path(__file__).resolve().parents[2]
 WET = ROOT / "scenarios" / "wet_curve.yaml"
@@ -45,11 +49,31 @@ def test_messages_reach_the_world_model_and_the_scheduler():
 
 def test_same_seed_same_bytes_and_split_mode_is_byte_identical(tmp_path):
     a, b = cli(tmp_path, "a"), cli(tmp_path, "b")
+    cpus = os.sched_getaffinity(0)
     split = cli(tmp_path, "split", "--split")
+    assert os.sched_getaffinity(0) == cpus  # --split ran both processes on one core, then gave it back
     for f in ("trace.csv", "metrics.json"):
         assert (a / f).read_bytes() == (b / f).read_bytes(), f
         assert (a / f).read_bytes() == (split / f).read_bytes(), f
     assert (a / "v2x_timeline.png").is_file() and (a / "route_map.png").is_file()
+
+
+def test_one_core_pins_every_thread_and_the_spawned_world():
+    before = os.sched_getaffinity(0)
+    worker = threading.Thread(target=time.sleep, args=(1.0,))
+    worker.start()  # a thread that exists before the pinning is moved too
+    with one_core() as cpu:
+        assert cpu in before
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+        assert all(os.sched_getaffinity(t) == {cpu} for t in tids if os.path.isdir(f"/proc/self/task/{t}"))
+        proc, _ = spawn_world(str(WET), SHORT, cpu=cpu)
+        try:
+            assert os.sched_getaffinity(proc.pid) == {cpu}
+        finally:
+            proc.kill()
+            proc.wait()
+    worker.join()
+    assert os.sched_getaffinity(0) == before
 
 
 def test_other_seed_other_channel():
