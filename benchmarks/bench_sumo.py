@@ -1,20 +1,25 @@
 """Co-simulation step rate on wet_curve with traffic vs bare libsumo stepping of the same net, one process.
 
-Three loops over the same 2000 steps (100 s, the ego from s = 150 m): bare
-`simulationStep()`; the bridge alone (`step` + `set_lateral`); the whole engine
-loop of `cosim run` (SUMO, curvature preview, scheduler, hybrid MPC + SAC, plant,
-write-back, trace), V2X off. Run: `python benchmarks/bench_sumo.py [--controller hybrid]`.
+Four loops over the same 2000 steps (100 s, the ego from s = 150 m): bare
+`simulationStep()`; `moveToXY` + `simulationStep()` with precomputed poses (SUMO's own
+cost of the ego write-back the bridge must do each step); the bridge alone (`step` +
+`set_lateral`); the whole engine loop of `cosim run` (SUMO, curvature preview, scheduler,
+hybrid MPC + SAC, plant, write-back, trace), V2X off. On one core (the issue's "on one
+core"; `--all-cores` leaves the affinity alone).
+Run: `python benchmarks/bench_sumo.py [--controller hybrid] [--all-cores]`.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import tempfile
 from pathlib import Path
 
 from cosim.episode import run_episode
 from cosim.scenario import load_scenario
-from cosim.sumo.bench import bare_step_rate, bridge_step_rate
+from cosim.split import one_core
+from cosim.sumo.bench import bare_step_rate, bridge_step_rate, write_back_step_rate
 
 STEPS = 2000
 
@@ -41,7 +46,13 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--controller", default="hybrid")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--all-cores", action="store_true", help="do not pin the process to one core")
     args = parser.parse_args()
+    with contextlib.nullcontext() if args.all_cores else one_core() as cpu:
+        measure(args, cpu)
+
+
+def measure(args: argparse.Namespace, cpu: int | None) -> None:
     scenario = load_scenario("scenarios/wet_curve.yaml",
                              [f"controller.kind={args.controller}", f"steps={STEPS}", "duration_s=null",
                               "v2x.enabled=false",  # SUMO in the loop only; benchmarks/bench_v2x.py adds V2X
@@ -50,17 +61,20 @@ def main() -> None:
     rows = []
     for _ in range(args.repeats):
         bare = bare_step_rate(road, STEPS, scenario.dt_s, scenario.seed)
+        write_back = write_back_step_rate(road, STEPS, scenario.dt_s, scenario.seed)
         bridge = bridge_step_rate(road, STEPS, scenario.dt_s, scenario.seed)
         res = run_episode(scenario, scenario.episodes()[0])
         assert res.error is None, res.error
-        rows.append((bare.steps_per_s, bridge.steps_per_s, STEPS / res.loop_s, bare.vehicles_end))
-    best = [max(r[i] for r in rows) for i in range(3)]
-    print(f"wet_curve, {STEPS} steps, {rows[0][3]} vehicles at the end, best of {args.repeats}:")
-    print(f"  bare libsumo          {best[0]:8.0f} steps/s  {1e6 / best[0]:6.1f} us/step")
-    print(f"  bridge only           {best[1]:8.0f} steps/s  {1e6 / best[1]:6.1f} us/step  "
-          f"({best[0] / best[1]:.2f}x bare)")
-    print(f"  co-sim ({args.controller:<6})       {best[2]:8.0f} steps/s  {1e6 / best[2]:6.1f} us/step  "
-          f"({best[0] / best[2]:.2f}x bare, {best[2] * scenario.dt_s:.0f}x real time)")
+        rows.append((bare.steps_per_s, write_back.steps_per_s, bridge.steps_per_s, STEPS / res.loop_s,
+                     bare.vehicles_end))
+    best = [max(r[i] for r in rows) for i in range(4)]
+    where = "all cores" if cpu is None else f"one core (CPU {cpu})"
+    print(f"wet_curve, {STEPS} steps, {rows[0][4]} vehicles at the end, best of {args.repeats}, {where}:")
+    names = ["bare libsumo", "moveToXY + step", "bridge only", f"co-sim ({args.controller})"]
+    for name, rate in zip(names, best, strict=True):
+        ratio = "" if rate == best[0] else f"  ({best[0] / rate:.2f}x bare)"
+        print(f"  {name:<20} {rate:8.0f} steps/s  {1e6 / rate:6.1f} us/step{ratio}")
+    print(f"  co-sim: {best[3] * scenario.dt_s:.0f}x real time")
 
 
 if __name__ == "__main__":
