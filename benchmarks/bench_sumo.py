@@ -18,8 +18,8 @@ from pathlib import Path
 
 from cosim.episode import run_episode
 from cosim.scenario import load_scenario
-from cosim.split import one_core
 from cosim.sumo.bench import bare_step_rate, bridge_step_rate, write_back_step_rate
+from v2x.affinity import one_core
 
 STEPS = 2000
 

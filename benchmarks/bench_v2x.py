@@ -14,7 +14,8 @@ import time
 
 from cosim.episode import run_episode
 from cosim.scenario import load_scenario
-from cosim.split import one_core, spawn_world
+from cosim.split import spawn_world
+from v2x.affinity import one_core
 from v2x.sessions import open_session
 
 STEPS = 2000

@@ -111,7 +111,8 @@ def world_session(args: argparse.Namespace, overrides: list[str]):
     if not (args.split or args.connect):
         yield None
         return
-    from cosim.split import one_core, spawn_world
+    from cosim.split import spawn_world
+    from v2x.affinity import one_core
     from v2x.errors import V2XError
     from v2x.sessions import open_session
 

@@ -12,7 +12,6 @@ seeds, so the trace is byte-identical to the embedded run's.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import subprocess
 import sys
@@ -226,7 +225,7 @@ def serve_world(scenario_path: str, overrides: list[str], listen: str) -> int:
 def spawn_world(scenario_path: str, overrides: list[str], cpu: int | None = None) -> tuple[subprocess.Popen, str]:
     """Start `cosim world` for this scenario on a free loopback port; returns the process and its endpoint.
 
-    ``cpu``: run the world process on that CPU only (see :func:`one_core`).
+    ``cpu``: run the world process on that CPU only (see :func:`v2x.affinity.one_core`).
     """
     from v2x.sessions import free_tcp_endpoint
 
@@ -238,34 +237,3 @@ def spawn_world(scenario_path: str, overrides: list[str], cpu: int | None = None
     if cpu is not None:  # before its interpreter starts any thread: they all inherit it
         os.sched_setaffinity(proc.pid, {cpu})
     return proc, endpoint
-
-
-def _set_process_affinity(cpus: set[int]) -> None:
-    """Every thread of this process (Zenoh's included) on ``cpus``."""
-    for tid in os.listdir("/proc/self/task"):
-        try:
-            os.sched_setaffinity(int(tid), cpus)
-        except (ProcessLookupError, PermissionError):  # a thread that just ended
-            pass
-
-
-@contextlib.contextmanager
-def one_core():
-    """Run this process on one of its CPUs for the block; yields that CPU (``None`` where unsupported).
-
-    For a world process on the same host: pass the CPU to :func:`spawn_world`. The lockstep
-    alternates (one side computes while the other waits for it), so one core loses nothing, and
-    a hand-over between two processes on one core is far cheaper than across cores: on the
-    2-vCPU machines here a Zenoh round trip took 74 µs (median) on one core against ~500 µs
-    across two (benchmarks/RESULTS.md). The previous affinity is restored afterwards.
-    """
-    if not (hasattr(os, "sched_getaffinity") and os.path.isdir("/proc/self/task")):
-        yield None
-        return
-    before = os.sched_getaffinity(0)
-    cpu = max(before)
-    _set_process_affinity({cpu})
-    try:
-        yield cpu
-    finally:
-        _set_process_affinity(before)

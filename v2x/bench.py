@@ -2,8 +2,9 @@
 
 One step = publish ``messages_per_step`` signed-envelope-sized frames from 3 sources, end the
 step (frames + marker), wait for the step on the ego side and release what is due. Signing and
-verification are timed separately (:func:`bench_crypto`). Not a test: run it and record the
-numbers::
+verification are timed separately (:func:`bench_crypto`). Runs on one core (the split
+publisher inherits it; ``--all-cores`` leaves the affinity alone). Not a test: run it and
+record the numbers::
 
     python -m v2x.bench                    # all modes, 2000 steps, 5 messages/step
     python -m v2x.bench --steps 5000 --messages 20
@@ -12,6 +13,7 @@ numbers::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import subprocess
 import sys
@@ -21,6 +23,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from v2x.affinity import one_core
 from v2x.bus import BusConfig, BusPublisher, BusSubscriber
 from v2x.errors import V2XError
 from v2x.lockstep import ENCODER, Frame
@@ -70,7 +73,7 @@ def _summary(mode: str, per_step_s: list[float], n: int, ahead: int | None, fram
 
 
 def bench_embedded(steps: int = 2000, messages_per_step: int = 5, dt_s: float = 0.05) -> BenchResult:
-    """Both ends in one process (two sessions over loopback TCP): publish + end_step + wait_step + release."""
+    """Both ends in one process and one session: publish + end_step + wait_step + release."""
     data = _sample_envelope()
     config = BusConfig(run_id="bench_embedded")
     with EmbeddedBus(config, _SOURCES) as bus:
@@ -160,14 +163,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--messages", type=int, default=5)
     parser.add_argument("--connect")
     parser.add_argument("--config")
+    parser.add_argument("--all-cores", action="store_true", help="do not pin the processes to one core")
     args = parser.parse_args(argv)
     if args.role == "publisher":
         _publisher_child(args.connect, args.steps, args.messages, BusConfig.model_validate_json(args.config))
         return 0
-    print(json.dumps(bench_crypto()))
-    for result in (bench_embedded(args.steps, args.messages), bench_split(args.steps, args.messages, 0),
-                   bench_split(args.steps, args.messages, 8)):
-        print(json.dumps(asdict(result)))
+    with contextlib.nullcontext() if args.all_cores else one_core() as cpu:
+        print(json.dumps({"cpu": cpu, **bench_crypto()}))
+        for result in (bench_embedded(args.steps, args.messages), bench_split(args.steps, args.messages, 0),
+                       bench_split(args.steps, args.messages, 8)):
+            print(json.dumps(asdict(result)))
     return 0
 
 

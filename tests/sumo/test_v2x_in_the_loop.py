@@ -12,7 +12,8 @@ import pytest
 from cosim.cli import main
 from cosim.episode import run_episode
 from cosim.scenario import load_scenario
-from cosim.split import one_core, spawn_world
+from cosim.split import spawn_world
+from v2x.affinity import one_core
 
 ROOT = Path(__file__).resolve().parents[2]
 WET = ROOT / "scenarios" / "wet_curve.yaml"
