@@ -179,7 +179,8 @@ class MpcController:
             raise ValueError(f"solver must be 'fast' or 'osqp', got {solver!r}")
         self.params, self.weights, self.solver, self.v2x_adapted = params, weights, solver, v2x_adapted
         self.nominal = condense(discrete_model(params), weights)
-        self.qp = self.nominal
+        self.qp = self.nominal  # the model of the last solve
+        self._osqp_qp = self.nominal  # the model OSQP holds (updated only when OSQP is needed)
         self._adapted: dict[tuple[int, int], CondensedQp] = {}
         n = weights.horizon
         self._z = np.zeros(4 + n + 2)
@@ -238,14 +239,14 @@ class MpcController:
     def solve(self, obs: Observation) -> tuple[np.ndarray, bool]:
         """The optimal input sequence U and whether OSQP was needed (a constraint binds)."""
         z = self._stack(obs)
-        qp = self._select_model(obs)
-        if qp is not self.qp:
-            self.qp = qp
-            self._osqp.update(Px=upper_triangle(qp.hessian).data)
+        qp = self.qp = self._select_model(obs)
         if self.solver == "fast":
             u_star = qp.gain @ z
             if np.all(np.abs(qp.constraint_gain @ z) <= qp.bound):
                 return u_star, False
+        if qp is not self._osqp_qp:
+            self._osqp_qp = qp
+            self._osqp.update(Px=upper_triangle(qp.hessian).data)
         shift = qp.bound_shift * z[-2]
         self._osqp.update(q=qp.linear @ z, l=shift - qp.bound, u=shift + qp.bound)
         with contextlib.redirect_stdout(io.StringIO()):
