@@ -16,6 +16,8 @@ import contextlib
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 from cosim.episode import run_episode
 from cosim.scenario import load_scenario
 from cosim.sumo.bench import bare_step_rate, bridge_step_rate, write_back_step_rate
@@ -68,12 +70,13 @@ def measure(args: argparse.Namespace, cpu: int | None) -> None:
         rows.append((bare.steps_per_s, write_back.steps_per_s, bridge.steps_per_s, STEPS / res.loop_s,
                      bare.vehicles_end))
     best = [max(r[i] for r in rows) for i in range(4)]
+    median = [float(np.median([r[i] for r in rows])) for i in range(4)]
     where = "all cores" if cpu is None else f"one core (CPU {cpu})"
     print(f"wet_curve, {STEPS} steps, {rows[0][4]} vehicles at the end, best of {args.repeats}, {where}:")
     names = ["bare libsumo", "moveToXY + step", "bridge only", f"co-sim ({args.controller})"]
-    for name, rate in zip(names, best, strict=True):
+    for name, rate, med in zip(names, best, median, strict=True):
         ratio = "" if rate == best[0] else f"  ({best[0] / rate:.2f}x bare)"
-        print(f"  {name:<20} {rate:8.0f} steps/s  {1e6 / rate:6.1f} us/step{ratio}")
+        print(f"  {name:<20} {rate:8.0f} steps/s (median {med:6.0f})  {1e6 / rate:6.1f} us/step{ratio}")
     print(f"  co-sim: {best[3] * scenario.dt_s:.0f}x real time")
 
 

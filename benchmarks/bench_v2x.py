@@ -12,6 +12,8 @@ import argparse
 import contextlib
 import time
 
+import numpy as np
+
 from cosim.episode import run_episode
 from cosim.scenario import load_scenario
 from cosim.split import spawn_world
@@ -58,12 +60,13 @@ def measure(args: argparse.Namespace, cpu: int | None) -> None:
         rows["V2X on, split"].append(split_rate(base, cpu))
         time.sleep(0.5)
     best = {k: max(v) for k, v in rows.items()}
+    median = {k: float(np.median(v)) for k, v in rows.items()}
     off = best["V2X off (embedded)"]
     where = "all cores" if cpu is None else f"one core (CPU {cpu})"
     print(f"wet_curve, {STEPS} steps, controller {args.controller}, best of {args.repeats}, {where}:")
     for name, rate in best.items():
         extra = "" if name.startswith("V2X off") else f"  bus + V2X add {1e6 / rate - 1e6 / off:6.1f} us/step"
-        print(f"  {name:<20} {rate:8.0f} steps/s  {1e6 / rate:7.1f} us/step{extra}")
+        print(f"  {name:<20} {rate:8.0f} steps/s (median {median[name]:6.0f})  {1e6 / rate:7.1f} us/step{extra}")
 
 
 if __name__ == "__main__":

@@ -92,16 +92,15 @@ def build_world(scenario, spec, session=None):
     run_id = f"{scenario.name}-{spec.index}"
     cfg = scenario.v2x
     if session is not None:
-        from cosim.split import RemoteRoad
+        from cosim.split import RemoteRoad, split_bus_config
 
-        road = RemoteRoad(session, run_id)
         if not cfg.enabled:
-            return road, None
+            return RemoteRoad(session, run_id), None
         from cosim.v2x_link import EgoV2X
         from v2x.bus import BusSubscriber
 
-        # each ack is followed by the (express) ego state, which flushes it
-        subscriber = BusSubscriber(session, cfg.bus.model_copy(update={"run_id": run_id}), express=False)
+        subscriber = BusSubscriber(session, split_bus_config(cfg.bus, run_id))
+        road = RemoteRoad(session, run_id, on_marker=subscriber.add_marker)  # the markers ride on the road frames
         return road, EgoV2X(cfg, subscriber, subscriber.close)
     road = build_road(scenario, spec)
     if not cfg.enabled:

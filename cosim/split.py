@@ -1,13 +1,17 @@
 """Split mode: the SUMO/V2X side and the ego side as two processes (or hosts) over Zenoh TCP.
 
 World side (`serve_world`, `cosim world`): owns SUMO and the V2X sources. Per step k
-it applies the ego's state x_k (write-back), steps SUMO, publishes the road frame
-(t, s, kappa, mu, the curvature preview, ...) on `cosim/<run>/road` and the V2X
-frames with their lockstep marker on the bus. Ego side (`RemoteRoad` in the engine
+it applies the ego's state x_k (write-back), steps SUMO, publishes the V2X frames on
+the bus and the road frame (t, s, kappa, mu, the curvature preview, ..., and the V2X
+step's lockstep marker) on `cosim/<run>/road`. Ego side (`RemoteRoad` in the engine
 loop of `cosim run --connect`): takes road frame k, runs scheduler, controller and
 plant, publishes x_{k+1} on `cosim/<run>/ego`. Every number crosses as a MessagePack
 float64, the V2X bus is in lockstep and both sides run the same code with the same
 seeds, so the trace is byte-identical to the embedded run's.
+
+Every put between the processes costs ~25-100 µs here, so a step has as few as the lockstep
+allows: the V2X marker rides on the road frame, and the bus's ack flow control is off (the
+world waits for each ego state anyway, so it is never more than one step ahead).
 """
 
 from __future__ import annotations
@@ -42,6 +46,7 @@ class RoadFrame(msgspec.Struct, array_like=True, frozen=True):
     preview: list[float]
     extra: dict[str, float]
     error: str = ""
+    v2x_marker: dict[str, int] | None = None  # the V2X step's frames per source (None: V2X off)
 
 
 class EgoState(msgspec.Struct, array_like=True, frozen=True):
@@ -56,6 +61,11 @@ def road_key(run_id: str) -> str:
 
 def ego_key(run_id: str) -> str:
     return f"cosim/{run_id}/ego"
+
+
+def split_bus_config(bus, run_id: str):
+    """The V2X bus parameters both processes use in split mode (the same on both sides, or no bus)."""
+    return bus.model_copy(update={"run_id": run_id, "max_steps_ahead": None})
 
 
 def route_shapes(route) -> list[tuple[str, str, list[tuple[float, float]], float]]:
@@ -119,10 +129,10 @@ def serve_episode(scenario, spec, session) -> None:
     run_id = f"{scenario.name}-{spec.index}"
     road = registry.build_road(scenario, spec)
     if scenario.v2x.enabled:
-        bus_config = scenario.v2x.bus.model_copy(update={"run_id": run_id})
-        road = V2XWorldRoad(road, scenario.v2x, spec.seed,
-                            # each marker is followed by the (express) road frame, which flushes it
-                            lambda: BusPublisher(session, bus_config, source_kinds(scenario.v2x), express=False))
+        bus_config = split_bus_config(scenario.v2x.bus, run_id)
+        road = V2XWorldRoad(road, scenario.v2x, spec.seed,  # the frames are flushed by the express road frame
+                            lambda: BusPublisher(session, bus_config, source_kinds(scenario.v2x), express=False,
+                                                 send_marker=False))
     chan = _Channel(session, road_key(run_id), ego_key(run_id), msgspec.msgpack.Decoder(EgoState))
     n_preview = registry.preview_steps(scenario)
 
@@ -147,8 +157,10 @@ def serve_episode(scenario, spec, session) -> None:
                 preview = road.preview(sample.s_m, n_preview)
             except CosimError as exc:
                 return fail(k, exc)
+            marker = road.world.last_counts if scenario.v2x.enabled else None
             chan.pub.put(ENCODER.encode(RoadFrame(k, sample.t_s, sample.s_m, sample.kappa, sample.mu_true,
-                                                  [float(v) for v in preview], dict(sample.extra))))
+                                                  [float(v) for v in preview], dict(sample.extra),
+                                                  v2x_marker=marker)))
         chan.get("final ego state")
     finally:
         chan.close()
@@ -158,7 +170,9 @@ def serve_episode(scenario, spec, session) -> None:
 class RemoteRoad:
     """The ego side's road: frames from the world process instead of a local SUMO."""
 
-    def __init__(self, session, run_id: str) -> None:
+    def __init__(self, session, run_id: str, on_marker=None) -> None:
+        """``on_marker(step, counts)`` gets each road frame's V2X marker (``BusSubscriber.add_marker``)."""
+        self._on_marker = on_marker
         self._decoder_init = msgspec.msgpack.Decoder(RouteInit)
         self._decoder_frame = msgspec.msgpack.Decoder(RoadFrame)
         self._chan = _Channel(session, ego_key(run_id), road_key(run_id), msgspec.msgpack.Decoder())
@@ -184,6 +198,10 @@ class RemoteRoad:
             raise CosimError(frame.error)
         if frame.step != k:
             raise CosimError(f"split: expected road frame {k}, got {frame.step}")
+        if (frame.v2x_marker is None) != (self._on_marker is None):
+            raise CosimError("split: the world and ego processes disagree on v2x.enabled")
+        if self._on_marker is not None:
+            self._on_marker(k, frame.v2x_marker)
         self._frame, self._k = frame, k
         return RoadSample(t_s=frame.t_s, s_m=frame.s_m, kappa=frame.kappa, mu_true=frame.mu_true,
                           extra=dict(frame.extra))

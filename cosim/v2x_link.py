@@ -130,6 +130,7 @@ class WorldSideV2X:
         signers = {name: Signer.from_seed(name, seed_text) for name, seed_text in key_seeds(config).items()}
         signers.update({s.name: Signer.from_seed(s.name, s.key_seed) for s in config.spoofers})
         self.side = PublisherSide(signers, ChannelModel(config.channel, seed), publisher)
+        self.last_counts: dict[str, int] = {}  # frames per source of the last step: its lockstep marker
 
     def weather_state(self, t_s: float, s_m: float) -> WeatherState:
         worst, rain = "dry", 0.0
@@ -162,6 +163,7 @@ class WorldSideV2X:
             report = self.side.step(k, t, outgoing, (sample.x_m, sample.y_m))
         except V2XError as exc:
             raise CosimError(f"v2x: the bus failed at t={t:.2f} s: {exc}") from None
+        self.last_counts = report.published
         return {"v2x_sent": report.offered, "v2x_lost": report.lost_in_channel, "v2x_dropped": report.dropped_by_bus}
 
 

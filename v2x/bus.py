@@ -110,13 +110,16 @@ class BusPublisher:
         from this session only.
     express
         Send the marker express, which flushes the step's batched frames to a remote ego side at
-        once. Not needed with both ends in one session, or when an express message follows it on
-        the same session anyway (split mode's road frame).
+        once. Not needed with both ends in one session.
+    send_marker
+        Put the marker on the bus. ``False``: :meth:`end_step` only returns the counts and the
+        caller carries them in a per-step message of its own (split mode's road frame), which
+        the ego side hands to :meth:`BusSubscriber.add_marker`: one put less per step.
     """
 
     def __init__(
         self, session: zenoh.Session, config: BusConfig, sources: Mapping[str, MessageKind], first_step: int = 0,
-        local: bool = False, express: bool = True,
+        local: bool = False, express: bool = True, send_marker: bool = True,
     ) -> None:
         bad = [s for s in sources if not _valid_source(s)]
         if bad:
@@ -127,8 +130,8 @@ class BusPublisher:
             s: session.declare_publisher(data_key(config.run_id, k, s), congestion_control=block)
             for s, k in sources.items()
         }
-        self._marker = session.declare_publisher(step_key(config.run_id), congestion_control=block,
-                                                 express=express and not local)
+        self._marker = (session.declare_publisher(step_key(config.run_id), congestion_control=block,
+                                                  express=express and not local) if send_marker else None)
         self._acked = first_step - 1
         self._acks = None
         if config.max_steps_ahead is not None:  # one ack per step; the ego is at most `ahead` + 1 behind
@@ -162,7 +165,7 @@ class BusPublisher:
         """Block until every data publisher and the marker publisher match a subscriber."""
         timeout_s = self.config.ready_timeout_s if timeout_s is None else timeout_s
         deadline = time.monotonic() + timeout_s
-        pubs = [*self._pubs.values(), self._marker]
+        pubs = [*self._pubs.values(), *([self._marker] if self._marker is not None else [])]
         while not all(_matching(p) for p in pubs):
             if time.monotonic() > deadline:
                 raise BusTimeoutError(f"run {self.config.run_id!r}: no ego-side subscriber after {timeout_s} s")
@@ -186,7 +189,7 @@ class BusPublisher:
         return True
 
     def end_step(self, step: int) -> dict[str, int]:
-        """Put the staged frames of ``step`` and its marker; returns the counts announced.
+        """Put the staged frames of ``step`` and its marker; returns the counts announced (the marker's).
 
         With flow control, first waits until the ego side has acknowledged step
         ``step - 1 - max_steps_ahead``.
@@ -204,7 +207,8 @@ class BusPublisher:
                 counts[source] = len(frames)
                 self.published[source] += len(frames)
                 frames.clear()
-        self._marker.put(ENCODER.encode(StepMarker(step, counts)))
+        if self._marker is not None:
+            self._marker.put(ENCODER.encode(StepMarker(step, counts)))
         self._next_step = step + 1
         return counts
 
@@ -215,8 +219,10 @@ class BusPublisher:
 
     def close(self) -> None:
         """Undeclare publishers and the ack inbox (the session stays open)."""
-        for pub in (*self._pubs.values(), self._marker):
+        for pub in self._pubs.values():
             pub.undeclare()
+        if self._marker is not None:
+            self._marker.undeclare()
         if self._acks is not None:
             self._acks.close()
 
@@ -342,6 +348,10 @@ class BusSubscriber:
             if time.monotonic() > deadline:
                 raise BusTimeoutError(f"run {self.config.run_id!r}: no publisher side after {timeout_s} s")
             time.sleep(0.001)
+
+    def add_marker(self, step: int, counts: Mapping[str, int]) -> None:
+        """A step's marker that came another way than the bus (see ``BusPublisher(send_marker=False)``)."""
+        self._staging.add_marker(StepMarker(step, dict(counts)))
 
     def wait_step(self, step: int, timeout_s: float | None = None) -> int:
         """Block until ``step`` is complete, move its frames to the pending queue, acknowledge it.
