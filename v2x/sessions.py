@@ -71,6 +71,9 @@ class EmbeddedBus:
 
     def __init__(self, config: BusConfig, sources: Mapping[str, MessageKind], first_step: int = 0,
                  two_sessions: bool = False) -> None:
+        if len(sources) > config.max_sources:  # the ego's inbox is sized for max_sources (a full one blocks)
+            raise V2XError(f"{len(sources)} sources on one bus; the ego side takes at most "
+                           f"max_sources={config.max_sources}")
         self._sessions: list[zenoh.Session] = []
         try:
             ego_session, self.endpoint = open_listener()

@@ -10,11 +10,11 @@ import msgspec
 import pytest
 import zenoh
 
-from v2x.bus import BusConfig, data_key, step_key
+from v2x.bus import BusConfig, BusPublisher, BusSubscriber, data_key, step_key
 from v2x.errors import BusTimeoutError, V2XError
 from v2x.lockstep import ENCODER, Frame, StepMarker
 from v2x.messages import MessageKind
-from v2x.sessions import EmbeddedBus, open_session
+from v2x.sessions import EmbeddedBus, open_listener, open_session
 from v2x.split_demo import SOURCES, DemoEgo, DemoPublisher, DemoScenario, run_embedded, run_split
 
 TWO = {"a": MessageKind.FRICTION, "b": MessageKind.DENM}
@@ -152,3 +152,30 @@ def test_split_mode_is_byte_identical_to_embedded():
 def test_marker_wire_format():
     marker = StepMarker(3, {"rsu1": 2})
     assert msgspec.msgpack.decode(ENCODER.encode(marker)) == [3, {"rsu1": 2}]
+
+
+def test_a_marker_carried_outside_the_bus_completes_the_step():
+    config = BusConfig(run_id="carried", max_steps_ahead=None, barrier_timeout_s=0.3)
+    session, _ = open_listener()
+    try:
+        sub = BusSubscriber(session, config, local=True)
+        pub = BusPublisher(session, config, TWO, local=True, send_marker=False)
+        pub.wait_ready()
+        pub.publish("a", 0.01, b"a0")
+        counts = pub.end_step(0)
+        assert counts == {"a": 1}
+        with pytest.raises(BusTimeoutError, match="marker not received"):
+            sub.wait_step(0)  # the frame is there, the marker is not: no step yet
+        sub.add_marker(0, counts)
+        assert sub.wait_step(0) == 1
+        assert [d.data for d in sub.release(0.05)] == [b"a0"]
+        pub.close()
+        sub.close()
+    finally:
+        session.close()
+
+
+def test_an_embedded_bus_with_more_sources_than_the_ego_takes_is_refused():
+    many = {f"s{i}": MessageKind.FRICTION for i in range(3)}
+    with pytest.raises(V2XError, match="max_sources=2"):
+        EmbeddedBus(BusConfig(run_id="many", max_sources=2), many)
