@@ -167,7 +167,7 @@ def _result(ego: DemoEgo, dropped: dict[str, int]) -> DemoResult:
 
 
 def run_embedded(scenario: DemoScenario) -> DemoResult:
-    """Both sides in this process, two Zenoh sessions over loopback TCP."""
+    """Both sides in this process, in one Zenoh session."""
     with EmbeddedBus(scenario.bus, SOURCES) as bus:
         pub, ego = DemoPublisher(scenario, bus.publisher), DemoEgo(scenario, bus.subscriber)
         for k in range(scenario.steps):
