@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 
-@dataclass(frozen=True)
-class VehicleSample:
+class VehicleSample(NamedTuple):
     """A vehicle downstream of the ego, from the ego's context subscription.
+
+    Immutable (a named tuple: a tenth of a frozen dataclass's build cost, and there are
+    tens of these per step).
 
     ``s_m`` is its arc length along the ego route (front bumper, like the ego's),
     ``distance_ahead_m`` = ``s_m`` − ego ``s_m``. ``friction_reading`` is its
@@ -28,9 +31,8 @@ class VehicleSample:
     friction_reading: float | None
 
 
-@dataclass(frozen=True)
-class EgoSample:
-    """The ego after one step.
+class EgoSample(NamedTuple):
+    """The ego after one step (immutable).
 
     ``t_s`` is episode time (0 when the ego starts), ``s_m`` the arc length of
     the ego's reference point (SUMO's front bumper) along the route polyline,
