@@ -133,3 +133,17 @@ def test_rejections_by_reason_are_in_metrics(tmp_path):
     v2x = json.loads((out / "metrics.json").read_text())["episodes"][0]["v2x"]
     assert v2x["receiver"]["untrusted_key"] > 0 and "bad_signature" in v2x["receiver"]
     assert set(v2x["sent"]) == {"v2x_sent", "v2x_lost", "v2x_dropped"}
+
+
+def test_world_and_ego_that_disagree_on_v2x_fail_with_one_clear_error():
+    from v2x.sessions import open_session
+
+    proc, endpoint = spawn_world(str(WET), [*SHORT, "v2x.enabled=false"])
+    session = open_session(connect=[endpoint])
+    try:
+        sc = load_scenario(WET, SHORT)  # V2X on here
+        res = run_episode(sc, sc.episodes()[0], session)
+        assert res.error == "split: the world and ego processes disagree on v2x.enabled"
+    finally:
+        session.close()
+        proc.wait(timeout=30)
