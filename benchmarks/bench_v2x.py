@@ -42,7 +42,7 @@ def split_rate(overrides: list[str], cpu: int | None) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--controller", default="mpc")
+    parser.add_argument("--controller", default="hybrid")  # wet_curve's own controller
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--all-cores", action="store_true", help="do not pin the processes to one core")
     args = parser.parse_args()
