@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import bisect
 from dataclasses import dataclass
-from typing import Annotated, Literal
+from typing import Annotated, ClassVar, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -60,6 +60,11 @@ _FLOODED_FLOOR_MM_H = 30.0
 def nominal_friction(state: SurfaceState) -> float:
     """Nominal μ of a surface state (table in the module docstring; wet/flooded: mid-range)."""
     return dict(_NOMINAL_FRICTION)[state]
+
+
+def table_friction(table: dict[str, float], state: SurfaceState) -> float:
+    """μ of ``state``: the scenario's override in ``table`` if it has one, else the nominal value."""
+    return table.get(state, nominal_friction(state))
 
 
 def rain_surface(intensity_mm_h: float) -> tuple[SurfaceState, float]:
@@ -118,31 +123,34 @@ class RainEvent(_Event):
         return state, table.get(state, mu)
 
 
-class DryingEvent(_Event):
+class _FixedSurfaceEvent(_Event):
+    """An event that always leads to the same surface state (``surface``)."""
+
+    surface: ClassVar[SurfaceState]
+
+    def target(self, table: dict[str, float]) -> tuple[SurfaceState, float]:
+        return self.surface, table_friction(table, self.surface)
+
+
+class DryingEvent(_FixedSurfaceEvent):
     """Rain stops and the road dries (slow: give it a long ``transition_s``)."""
 
     kind: Literal["drying"] = "drying"
-
-    def target(self, table: dict[str, float]) -> tuple[SurfaceState, float]:
-        return "dry", table.get("dry", nominal_friction("dry"))
+    surface: ClassVar[SurfaceState] = "dry"
 
 
-class FreezingEvent(_Event):
+class FreezingEvent(_FixedSurfaceEvent):
     """The water film freezes: ice."""
 
     kind: Literal["freezing"] = "freezing"
-
-    def target(self, table: dict[str, float]) -> tuple[SurfaceState, float]:
-        return "ice", table.get("ice", nominal_friction("ice"))
+    surface: ClassVar[SurfaceState] = "ice"
 
 
-class SnowEvent(_Event):
+class SnowEvent(_FixedSurfaceEvent):
     """Snow covers the road."""
 
     kind: Literal["snow"] = "snow"
-
-    def target(self, table: dict[str, float]) -> tuple[SurfaceState, float]:
-        return "snow", table.get("snow", nominal_friction("snow"))
+    surface: ClassVar[SurfaceState] = "snow"
 
 
 class SurfaceEvent(_Event):
@@ -155,7 +163,7 @@ class SurfaceEvent(_Event):
     def target(self, table: dict[str, float]) -> tuple[SurfaceState, float]:
         if self.friction is not None:
             return self.state, self.friction
-        return self.state, table.get(self.state, nominal_friction(self.state))
+        return self.state, table_friction(table, self.state)
 
 
 WeatherEvent = Annotated[
@@ -240,7 +248,7 @@ class WeatherTimeline(BaseModel):
         return self
 
     def _mu(self, state: SurfaceState) -> float:
-        return self.friction_table.get(state, nominal_friction(state))
+        return table_friction(self.friction_table, state)
 
     def profile(self, edge: str, s_span_m: tuple[float, float] | None = None) -> FrictionProfile:
         """Compile the events that cover ``edge`` (route span ``s_span_m``) into a FrictionProfile."""
