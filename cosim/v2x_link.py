@@ -148,7 +148,7 @@ class WorldSideV2X:
         t = sample.t_s
         outgoing: list[Outgoing] = []
         if self.rsus:
-            lane_mu = {span.lane_id: self.bridge.lane_friction(span.lane_id) for span in self.route.lanes}
+            lane_mu = self.bridge.lane_frictions()
             for rsu in self.rsus:
                 outgoing += rsu.due(t, lane_mu)
         if self.vehicles is not None:

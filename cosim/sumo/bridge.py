@@ -15,8 +15,9 @@ sumo-gui and SUMO outputs show the real lateral motion.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
-from types import ModuleType, TracebackType
+from types import MappingProxyType, ModuleType, TracebackType
 from typing import Self
 
 import libsumo
@@ -214,10 +215,10 @@ class SumoBridge:
             msg = f"SUMO failed in moveToXY at t={self.last.t_s:.2f} s on {self._net_name()}: {exc}"
             raise CosimError(msg) from None
 
-    def lane_friction(self, lane_id: str) -> float:
-        """True μ of a route lane, as last written to SUMO (no SUMO call)."""
+    def lane_frictions(self) -> Mapping[str, float]:
+        """True μ of every lane the weather drives, as last written to SUMO: a live read-only view."""
         assert self._weather is not None
-        return self._weather.current(lane_id)
+        return MappingProxyType(self._weather.applied)
 
     def surface_friction(self, s_m: float | np.ndarray) -> float | np.ndarray:
         """True μ of the route lane at arc length(s) ``s_m``, as last written to SUMO (no SUMO call)."""
