@@ -228,17 +228,13 @@ class EgoSideV2X:
         self.verifier = Verifier(trust, config.verifier, distance_to_road)
         self.world = WorldModel(s_of, config.world_model)
         self.side = EgoSide(subscriber, self.verifier, self.world)
-        self._last_counts: dict[str, int] = {}
 
     def step(self, k: int, t_s: float, s_m: float) -> EgoV2XStatus:
         try:
             report = self.side.step(k, t_s)
         except V2XError as exc:
             raise CosimError(f"v2x: the ego side failed at t={t_s:.2f} s: {exc}") from None
-        counts = self.verifier.counts
-        rejected = sum(v for key, v in counts.items() if key != "accepted") - sum(
-            v for key, v in self._last_counts.items() if key != "accepted")
-        self._last_counts = dict(counts)
+        rejected = len(report.deliveries) - len(report.accepted)  # each delivery is verified once
         est = self.world.friction_ahead(s_m, self.config.preview_m, t_s)
         info = self.world.weather(t_s)
         friction = None if est is None else FrictionAhead(mu=est.mu, age_s=est.age_s, confidence=est.confidence)
