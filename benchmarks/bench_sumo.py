@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.sumo_rates import bare_step_rate, bridge_step_rate, write_back_step_rate
 from cosim.episode import run_episode
 from cosim.scenario import load_scenario
-from cosim.sumo.bench import bare_step_rate, bridge_step_rate, write_back_step_rate
 from v2x.affinity import one_core
 
 STEPS = 2000

@@ -8,7 +8,7 @@ import libsumo
 import numpy as np
 import pytest
 
-from cosim.sumo.bench import bare_step_rate, bridge_step_rate
+from benchmarks.sumo_rates import bare_step_rate, bridge_step_rate
 from cosim.sumo.bridge import EGO_ID, SumoBridge
 from cosim.sumo.config import TrafficConfig
 from cosim.weather import RainEvent, SurfaceEvent, WeatherTimeline

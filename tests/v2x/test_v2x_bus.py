@@ -10,12 +10,12 @@ import msgspec
 import pytest
 import zenoh
 
+from benchmarks.v2x_split_demo import SOURCES, DemoEgo, DemoPublisher, DemoScenario, run_embedded, run_split
 from v2x.bus import BusConfig, BusPublisher, BusSubscriber, data_key, step_key
 from v2x.errors import BusTimeoutError, V2XError
 from v2x.lockstep import ENCODER, Frame, StepMarker
 from v2x.messages import MessageKind
 from v2x.sessions import EmbeddedBus, open_listener, open_session
-from v2x.split_demo import SOURCES, DemoEgo, DemoPublisher, DemoScenario, run_embedded, run_split
 
 TWO = {"a": MessageKind.FRICTION, "b": MessageKind.DENM}
 

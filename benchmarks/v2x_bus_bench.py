@@ -6,8 +6,8 @@ verification are timed separately (:func:`bench_crypto`). Runs on one core (the 
 publisher inherits it; ``--all-cores`` leaves the affinity alone). Not a test: run it and
 record the numbers::
 
-    python -m v2x.bench                    # all modes, 2000 steps, 5 messages/step
-    python -m v2x.bench --steps 5000 --messages 20
+    python benchmarks/v2x_bus_bench.py                    # all modes, 2000 steps, 5 messages/step
+    python benchmarks/v2x_bus_bench.py --steps 5000 --messages 20
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import subprocess
 import sys
 import time
 from dataclasses import asdict, dataclass
+from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
@@ -99,7 +100,7 @@ def bench_split(
     session, endpoint = open_listener()
     try:
         sub = BusSubscriber(session, config)
-        cmd = [sys.executable, "-m", "v2x.bench", "publisher", "--connect", endpoint, "--steps", str(steps),
+        cmd = [sys.executable, str(Path(__file__).resolve()), "publisher", "--connect", endpoint, "--steps", str(steps),
                "--messages", str(messages_per_step), "--config", config.model_dump_json()]
         child = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         try:
@@ -157,7 +158,7 @@ def bench_crypto(n: int = 2000) -> dict[str, float]:
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry: run the benchmarks (or the child publisher role) and print JSON lines."""
-    parser = argparse.ArgumentParser(prog="python -m v2x.bench")
+    parser = argparse.ArgumentParser(prog="python benchmarks/v2x_bus_bench.py")
     parser.add_argument("role", nargs="?", default="all", choices=["all", "publisher"])
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--messages", type=int, default=5)

@@ -6,8 +6,8 @@ a weather service that starts reporting rain. The received-message log (every re
 
 Usage::
 
-    python -m v2x.split_demo compare --seed 7 --steps 200     # runs both, prints log hashes
-    python -m v2x.split_demo publisher --connect tcp/127.0.0.1:PORT --scenario '{...}'  (child role)
+    python benchmarks/v2x_split_demo.py compare --seed 7 --steps 200     # runs both, prints log hashes
+    python benchmarks/v2x_split_demo.py publisher --connect tcp/127.0.0.1:PORT --scenario '{...}'  (child role)
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import json
 import subprocess
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 from types import MappingProxyType
 
 from pydantic import BaseModel, ConfigDict, Field
@@ -181,7 +182,7 @@ def run_split(scenario: DemoScenario, timeout_s: float = 60.0) -> DemoResult:
     session, endpoint = open_listener()
     try:
         sub = BusSubscriber(session, scenario.bus)
-        cmd = [sys.executable, "-m", "v2x.split_demo", "publisher", "--connect", endpoint,
+        cmd = [sys.executable, str(Path(__file__).resolve()), "publisher", "--connect", endpoint,
                "--scenario", scenario.model_dump_json()]
         child = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
@@ -230,7 +231,7 @@ def run_publisher_process(endpoint: str, scenario: DemoScenario) -> dict[str, in
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry (see the module docstring)."""
-    parser = argparse.ArgumentParser(prog="python -m v2x.split_demo")
+    parser = argparse.ArgumentParser(prog="python benchmarks/v2x_split_demo.py")
     sub = parser.add_subparsers(dest="role", required=True)
     p = sub.add_parser("publisher")
     p.add_argument("--connect", required=True)
