@@ -17,14 +17,15 @@ import numpy as np
 from cosim.episode import run_episode
 from cosim.scenario import load_scenario
 from cosim.split import spawn_world
+from cosim.world import RemoteWorld, embedded_world
 from v2x.affinity import one_core
 from v2x.sessions import open_session
 
 STEPS = 2000
 
 
-def timed(scenario, session=None) -> float:
-    res = run_episode(scenario, scenario.episodes()[0], session)
+def timed(scenario, world=embedded_world) -> float:
+    res = run_episode(scenario, scenario.episodes()[0], world)
     assert res.error is None, res.error
     return STEPS / res.loop_s
 
@@ -34,7 +35,7 @@ def split_rate(overrides: list[str], cpu: int | None) -> float:
     proc, endpoint = spawn_world("scenarios/wet_curve.yaml", overrides, cpu=cpu)
     session = open_session(connect=[endpoint])
     try:
-        return timed(scenario, session)
+        return timed(scenario, RemoteWorld(session))
     finally:
         session.close()
         proc.wait(timeout=30)

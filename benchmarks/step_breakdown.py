@@ -20,7 +20,6 @@ from v2x.affinity import one_core
 
 STEPS = 2000
 PIECES = (
-    "cosim.v2x_link.V2XWorldRoad.advance",
     "cosim.sumo.road.SumoRoad.advance",
     "cosim.v2x_link.WorldSideV2X.step",
     "v2x.pipeline.PublisherSide.step",

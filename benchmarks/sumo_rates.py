@@ -13,9 +13,12 @@ import math
 import time
 from dataclasses import dataclass
 
+from controllers.vehicle import VehicleParams
 from cosim.errors import CosimError
 from cosim.sumo.bridge import EGO_ID, KEEP_ROUTE, SumoBridge
 from cosim.sumo.config import SumoRoadConfig
+
+SPEED_MPS = VehicleParams.vx_mps  # the bridge's default ego speed, the paper's
 
 
 @dataclass(frozen=True)
@@ -30,7 +33,7 @@ class StepRate:
 
 def _max_steps(bridge: SumoBridge, config: SumoRoadConfig, dt_s: float, steps: int) -> int:
     room_m = bridge.route.length_m - bridge.last.s_m - 2.0
-    n = min(steps, int(room_m / (config.ego_speed_mps * dt_s)))
+    n = min(steps, int(room_m / (SPEED_MPS * dt_s)))
     if n <= 0:
         raise CosimError(f"road.start_offset_m: no room left on route {config.route_id!r} to time any step")
     return n
@@ -77,7 +80,7 @@ def write_back_step_rate(
     The poses (the ego ``e_y_m`` left of the road at each next s) are computed before the clock starts.
     """
     def prepare(bridge: SumoBridge, n: int):
-        api, route, ds = bridge._api, bridge.route, config.ego_speed_mps * dt_s
+        api, route, ds = bridge._api, bridge.route, SPEED_MPS * dt_s
         poses = []
         for k in range(1, n + 1):
             s = bridge.last.s_m + k * ds

@@ -25,7 +25,7 @@ def blend(delta_mpc: float, delta_sac: float, lam: float, limit: float = DELTA_M
 
 
 class HybridController:
-    """Blends an MPC and a SAC controller with the lambda the scheduler put in `obs.authority`."""
+    """Blends an MPC and a SAC controller with the lambda the scheduler put in `obs.lam`."""
 
     name = "hybrid"
 
@@ -37,8 +37,11 @@ class HybridController:
         self.sac.reset()
 
     def act(self, obs: Observation) -> tuple[float, Info]:
-        d_mpc, info_mpc = self.mpc.act(obs)
+        d_mpc, info_mpc = self.mpc.act(obs)  # info_mpc holds delta_mpc, info_sac delta_sac
         d_sac, info_sac = self.sac.act(obs)
-        delta = blend(d_mpc, d_sac, obs.authority)
-        alpha = blend_alpha(obs.authority)
-        return delta, {**info_mpc, **info_sac, "delta_mpc": d_mpc, "delta_sac": d_sac, "alpha": alpha}
+        delta = blend(d_mpc, d_sac, obs.lam)
+        return delta, {**info_mpc, **info_sac, "alpha": blend_alpha(obs.lam)}
+
+    @property
+    def counters(self) -> dict[str, int]:
+        return {**self.mpc.counters, **self.sac.counters}

@@ -181,7 +181,7 @@ class MpcController:
         self.nominal = condense(discrete_model(params), weights)
         self.qp = self.nominal  # the model of the last solve
         self._osqp_qp = self.nominal  # the model OSQP holds (updated only when OSQP is needed)
-        self._adapted: dict[tuple[int, int], CondensedQp] = {}
+        self._adapted: dict[tuple[int, int], CondensedQp | None] = {}  # None: that friction cannot hold the curve
         n = weights.horizon
         self._z = np.zeros(4 + n + 2)
         self._z[-1] = 1.0
@@ -197,13 +197,21 @@ class MpcController:
                 verbose=False,
                 **settings,
             )
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero the per-episode counters (the condensed models stay cached: they depend on no state)."""
         self.osqp_solves = 0
         self.osqp_failures = 0
         self.adapt_fallbacks = 0
+        self._step_failed = self._step_fell_back = False
 
-    def reset(self) -> None:
-        self.osqp_solves = 0
-        self.osqp_failures = 0
+    @property
+    def counters(self) -> dict[str, int]:
+        """Steps that needed OSQP, steps whose OSQP solve failed (the hold fallback acted) and steps whose
+        V2X-adapted model could not be built (the nominal model acted)."""
+        return {"mpc_osqp_solves": self.osqp_solves, "mpc_osqp_failures": self.osqp_failures,
+                "mpc_adapt_fallbacks": self.adapt_fallbacks}
 
     def _stack(self, obs: Observation) -> np.ndarray:
         n = self.weights.horizon
@@ -223,22 +231,25 @@ class MpcController:
         if not self.v2x_adapted or obs.mu_estimate is None or kappa == 0.0:
             return self.nominal
         key = (round(kappa / ADAPT_KAPPA_STEP), round(obs.mu_estimate / ADAPT_MU_STEP))
-        qp = self._adapted.get(key)
-        if qp is None:
+        if key not in self._adapted:
             model = tyre_model(self.params, key[0] * ADAPT_KAPPA_STEP, max(key[1] * ADAPT_MU_STEP, ADAPT_MU_STEP))
             try:
-                qp = condense(model, self.weights)
+                self._adapted[key] = condense(model, self.weights)
             except np.linalg.LinAlgError:
                 # the reported friction cannot hold this curve (an axle saturates): there is no steady
-                # state to regulate about, so keep the nominal model and count it
-                self.adapt_fallbacks += 1
-                qp = self.nominal
-            self._adapted[key] = qp
+                # state to regulate about
+                self._adapted[key] = None
+        qp = self._adapted[key]
+        if qp is None:  # fall back to the nominal model, and count every step it does
+            self.adapt_fallbacks += 1
+            self._step_fell_back = True
+            return self.nominal
         return qp
 
     def solve(self, obs: Observation) -> tuple[np.ndarray, bool]:
         """The optimal input sequence U and whether OSQP was needed (a constraint binds)."""
         z = self._stack(obs)
+        self._step_failed = self._step_fell_back = False
         qp = self.qp = self._select_model(obs)
         if self.solver == "fast":
             u_star = qp.gain @ z
@@ -254,6 +265,7 @@ class MpcController:
         self.osqp_solves += 1
         if res.info.status_val not in (1, 2):  # solved / solved inaccurate
             self.osqp_failures += 1
+            self._step_failed = True
             # never apply an uncertified action silently: fall back to holding within the rate limit
             fallback = np.full(self.weights.horizon, np.clip(z[-2], -self.weights.delta_max_rad,
                                                              self.weights.delta_max_rad))
@@ -263,4 +275,5 @@ class MpcController:
     def act(self, obs: Observation) -> tuple[float, Info]:
         u, active = self.solve(obs)
         delta = float(u[0])
-        return delta, {"delta_mpc": delta, "qp_active": active, "mpc_adapted": self.qp is not self.nominal}
+        return delta, {"delta_mpc": delta, "qp_active": active, "mpc_adapted": self.qp is not self.nominal,
+                       "mpc_osqp_failed": self._step_failed, "mpc_adapt_fallback": self._step_fell_back}

@@ -35,6 +35,10 @@ class PidController:
     def reset(self) -> None:
         self._integral = 0.0
 
+    @property
+    def counters(self) -> dict[str, int]:
+        return {}  # no fallbacks: the command is a closed form
+
     def act(self, obs: Observation) -> tuple[float, Info]:
         e_y, e_psi, v_y, _ = obs.x
         de_y = v_y + self.params.vx_mps * e_psi

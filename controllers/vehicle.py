@@ -40,11 +40,16 @@ class VehicleParams:
 
 @dataclass(frozen=True)
 class DiscreteModel:
-    """x_{k+1} = A x_k + B delta_k + E kappa_k + d (forward Euler; d = 0 but for a linearised tyre)."""
+    """x_{k+1} = A x_k + B delta_k + E kappa_k + d (forward Euler; d = 0 but for a linearised tyre).
+
+    The system carries its own sample time ``dt_s`` (as python-control's ``sample_system`` does):
+    whoever steps it, filters with it or rate-limits against it reads the step from here.
+    """
 
     A: np.ndarray
     B: np.ndarray  # shape (4,)
     E: np.ndarray  # shape (4,)
+    dt_s: float
     d: np.ndarray | None = None  # shape (4,): constant force-offset term of an affine tyre linearisation
 
     def step(self, x: np.ndarray, delta: float, kappa: float = 0.0) -> np.ndarray:
@@ -78,7 +83,7 @@ def continuous_matrices(p: VehicleParams) -> tuple[np.ndarray, np.ndarray, np.nd
 def discrete_model(p: VehicleParams) -> DiscreteModel:
     """Forward-Euler discretisation A = I + dt A_c, B = dt B_c, E = dt E_c (Eq. linmodel)."""
     a_c, b_c, e_c = continuous_matrices(p)
-    return DiscreteModel(A=np.eye(4) + p.dt_s * a_c, B=p.dt_s * b_c, E=p.dt_s * e_c)
+    return DiscreteModel(A=np.eye(4) + p.dt_s * a_c, B=p.dt_s * b_c, E=p.dt_s * e_c, dt_s=p.dt_s)
 
 
 def steady_state(model: DiscreteModel, kappa: float) -> tuple[float, np.ndarray]:

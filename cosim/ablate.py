@@ -17,18 +17,23 @@ from typing import Any
 import numpy as np
 import yaml
 
+from controllers.kinds import CONTROLLERS
+from controllers.schedulers.variants import VARIANTS
 from cosim.batch import Cell, run_cells
 from cosim.errors import CosimError
 from cosim.scenario import load_scenario
 
-SCHEDULED = ("hybrid",)  # controllers whose command depends on the scheduler
+# the defaults come from the kinds themselves: every scheduler variant, the controllers that say so
+DEFAULT_SCHEDULERS = tuple(VARIANTS)
+DEFAULT_CONTROLLERS = tuple(sorted((k for k, kind in CONTROLLERS.items() if kind.ablation_default),
+                                   key=lambda k: not CONTROLLERS[k].scheduled))
 
 
 @dataclass(frozen=True)
 class AblationPlan:
     scenarios: tuple[Path, ...]
-    schedulers: tuple[str, ...] = ("fixed", "state", "v2x", "residual", "all", "oracle")
-    controllers: tuple[str, ...] = ("hybrid", "mpc")
+    schedulers: tuple[str, ...] = DEFAULT_SCHEDULERS
+    controllers: tuple[str, ...] = DEFAULT_CONTROLLERS
     seeds: tuple[int, ...] = (0,)
     overrides: tuple[str, ...] = ()
 
@@ -60,9 +65,8 @@ def suite_files(suite: Path) -> tuple[Path, ...]:
 
 
 def plan_cells(plan: AblationPlan) -> list[Cell]:
-    from controllers.schedulers.variants import VARIANTS
-    from cosim.registry import CONTROLLERS
-
+    if not plan.schedulers or not plan.controllers:
+        raise CosimError("--schedulers / --controllers: expected at least one name")
     for s in plan.schedulers:
         if s not in VARIANTS:
             raise CosimError(f"--schedulers: expected names from {sorted(VARIANTS)}, got {s!r}")
@@ -72,8 +76,8 @@ def plan_cells(plan: AblationPlan) -> list[Cell]:
     cells = []
     for path in plan.scenarios:
         for kind in plan.controllers:
-            schedulers = plan.schedulers if kind in SCHEDULED else ("-",)
-            seeds = plan.seeds if kind in ("sac", "hybrid") else (None,)
+            schedulers = plan.schedulers if CONTROLLERS[kind].scheduled else ("-",)
+            seeds = plan.seeds if CONTROLLERS[kind].learned else (None,)
             for sched in schedulers:
                 for seed in seeds:
                     sets = [*plan.overrides, f"controller.kind={kind}"]

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import json
 import multiprocessing as mp
-import os
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from controllers.files import atomic_write
 from cosim.scenario import Scenario
 
 
@@ -62,17 +62,10 @@ def _store_file(store: Path, cell: Cell) -> Path:
     return store / "cells" / f"{cell_hash(cell)}.json"
 
 
-def _write_cell(path: Path, doc: dict[str, Any]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(doc, sort_keys=True) + "\n")
-    tmp.replace(path)
-
-
 def _worker(args: tuple[Cell, str, bool]) -> str:
     cell, store, keep = args
     path = _store_file(Path(store), cell)
-    _write_cell(path, run_cell(cell, keep))
+    atomic_write(path, json.dumps(run_cell(cell, keep), sort_keys=True) + "\n")
     return str(path)
 
 

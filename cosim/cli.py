@@ -51,18 +51,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     overrides = [*args.set, "road.gui=true"] if args.gui else args.set
     scenario = load_scenario(args.scenario, overrides)
-    if args.gui and scenario.road.kind != "sumo":
+    if args.gui and not scenario.road.has_route:
         raise CosimError(f"--gui: {args.scenario} has no SUMO road to show (road.kind: {scenario.road.kind!r})")
     if args.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
         raise CosimError("--gui: sumo-gui needs a display and DISPLAY is not set (run headless without --gui)")
-    if (args.split or args.connect) and scenario.road.kind != "sumo":
+    if (args.split or args.connect) and not scenario.road.has_route:
         raise CosimError(f"{args.scenario}: split mode needs a SUMO road (road.kind: sumo), got {scenario.road.kind!r}")
     out = Path(args.out) if args.out else default_run_dir(scenario)
     results = []
     specs = scenario.episodes()
-    with world_session(args, overrides) as session:
+    with world_factory(args, overrides) as world:
         for spec in progress(specs, desc=scenario.name, disable=len(specs) < 4):
-            results.append(run_episode(scenario, spec, session))
+            results.append(run_episode(scenario, spec, world))
     doc = write_run(scenario, results, out)
     print(metrics_table(doc["episodes"]))
     print(f"run folder: {out}")
@@ -80,7 +80,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     opts = ReproduceOptions(seeds=tuple(parse_seeds(args.seeds)), workers=args.workers,
                             weights_dir=Path(args.weights_dir) if args.weights_dir else None)
     if args.quick:
-        opts = replace(opts, lambdas=(1.0, 12.0), case_c_repeats=2)
+        opts = replace(opts, lams=(1.0, 12.0), case_c_repeats=2)
     out = Path(args.out)
     reproduce(out, opts)
     print((out / "report.md").read_text())
@@ -106,10 +106,12 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
 
 
 @contextlib.contextmanager
-def world_session(args: argparse.Namespace, overrides: list[str]):
-    """None (everything in this process), or a Zenoh session to the world process (--split, --connect)."""
+def world_factory(args: argparse.Namespace, overrides: list[str]):
+    """Where the episodes' worlds live: here (`embedded_world`), or a world process (--split, --connect)."""
+    from cosim.world import RemoteWorld, embedded_world
+
     if not (args.split or args.connect):
-        yield None
+        yield embedded_world
         return
     from cosim.split import spawn_world
     from v2x.affinity import one_core
@@ -127,7 +129,7 @@ def world_session(args: argparse.Namespace, overrides: list[str]):
             except V2XError as exc:
                 raise CosimError(f"--connect {endpoint}: {exc}") from None
             try:
-                yield session
+                yield RemoteWorld(session)
             finally:
                 session.close()
         finally:
@@ -139,9 +141,13 @@ def world_session(args: argparse.Namespace, overrides: list[str]):
 
 
 def _cmd_world(args: argparse.Namespace) -> int:
+    from cosim.scenario import load_scenario
     from cosim.split import serve_world
 
-    return serve_world(args.scenario, args.set, args.listen)
+    scenario = load_scenario(args.scenario, args.set)
+    if not scenario.road.has_route:
+        raise CosimError(f"{args.scenario}: split mode needs a SUMO road (road.kind: sumo), got {scenario.road.kind!r}")
+    return serve_world(scenario, args.listen)
 
 
 def progress(items, desc: str, disable: bool = False):
@@ -151,6 +157,8 @@ def progress(items, desc: str, disable: bool = False):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from cosim.ablate import DEFAULT_CONTROLLERS, DEFAULT_SCHEDULERS
+
     parser = argparse.ArgumentParser(prog="cosim", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -183,8 +191,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     abl = sub.add_parser("ablate", help="scheduler variants x controllers x SAC seeds over a scenario suite")
     abl.add_argument("suite", help="a folder of scenario files or a suite YAML (scenarios: [...])")
-    abl.add_argument("--schedulers", default="fixed,state,v2x,residual,all,oracle")
-    abl.add_argument("--controllers", default="hybrid,mpc")
+    abl.add_argument("--schedulers", default=",".join(DEFAULT_SCHEDULERS), help="scheduler variants")
+    abl.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS),
+                     help="controller kinds (the scheduled ones run under every scheduler)")
     abl.add_argument("--seeds", default="0", help="SAC seeds, e.g. 0-4")
     abl.add_argument("--workers", type=int, default=2)
     abl.add_argument("--out", default=None, help="default runs/ablate-<suite>")

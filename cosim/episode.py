@@ -1,19 +1,33 @@
-"""One episode of a scenario: the step loop of DESIGN.md, recorded into a trace."""
+"""One episode of a scenario: the step loop, recorded into a trace.
+
+Per step k (one clock, Δt = the scenario's `dt_s`), each stage owned by one object:
+road.advance (SUMO steps; the world side of V2X runs as its step listener) -> v2x.step
+(the ego receives, verifies, updates its world model) -> scheduler.update (λ_k) ->
+controller.act (δ_k) -> one trace row -> plant.step (x_{k+1}) -> road.write_back.
+Where the world lives (this process or a world process) is the `world` factory's
+business (`cosim.world`), chosen by the caller.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from controllers.base import Observation
+from controllers.errors import ControllerError
+from controllers.kinds import CONTROLLERS
 from controllers.schedulers.base import SchedulerInputs
-from cosim import registry
+from controllers.schedulers.variants import build_scheduler
+from controllers.vehicle import discrete_model
+from cosim.errors import CosimError
 from cosim.metrics import episode_metrics
 from cosim.plant import Plant
 from cosim.scenario import EpisodeSpec, Scenario, episode_rng
+from cosim.world import WorldFactory, embedded_world
 
 STATE_COLUMNS = ("e_y", "e_psi", "v_y", "r")
 
@@ -29,6 +43,7 @@ class EpisodeResult:
     route_xy: np.ndarray | None = None  # the road's polyline, for the map plot
     loop_s: float = 0.0  # wall time of the step loop (not part of any output: benchmarks only)
     summary: dict[str, Any] | None = None  # e.g. V2X message counts and rejections by reason
+    counters: dict[str, int] = field(default_factory=dict)  # every fallback / solver failure of the episode
 
 
 class TraceRecorder:
@@ -51,61 +66,74 @@ class TraceRecorder:
         return {key: col[: self.rows] for key, col in self.columns.items()}
 
 
-def run_episode(scenario: Scenario, spec: EpisodeSpec, session=None) -> EpisodeResult:
-    """Run one episode; a CosimError mid-run is kept in `error` with the partial trace.
+def join_columns(*parts: dict[str, Any]) -> dict[str, Any]:
+    """One trace row from the stages' columns, in order; a column two stages both write is an error."""
+    row = {key: value for part in parts for key, value in part.items()}
+    if len(row) != sum(map(len, parts)):
+        seen: set[str] = set()
+        clash = sorted({k for part in parts for k in part if k in seen or seen.add(k)})
+        raise CosimError(f"trace columns {clash} are written by two stages of the step")
+    return row
 
-    `session`: a Zenoh session connected to a world process (split mode, `cosim.split`).
-    """
-    from cosim.errors import CosimError
 
+def build_controller(scenario: Scenario):
+    """The controller of `controller.kind`; a controller's own complaint becomes one CosimError line."""
+    try:
+        return CONTROLLERS[scenario.controller.kind].build(scenario.params(), scenario.controller)
+    except ControllerError as exc:
+        raise CosimError(str(exc)) from None
+
+
+def run_episode(scenario: Scenario, spec: EpisodeSpec, world: WorldFactory = embedded_world) -> EpisodeResult:
+    """Run one episode; a CosimError mid-run is kept in `error` with the partial trace."""
     steps = scenario.n_steps
-    controller = registry.build_controller(scenario)
-    scheduler = registry.build_scheduler(scenario)
-    road, link = registry.build_world(scenario, spec, session)
+    controller = build_controller(scenario)
+    scheduler = build_scheduler(scenario.scheduler, discrete_model(scenario.params()))
     plant = Plant(scenario.params(), scenario.plant, episode_rng(spec))
-    n_preview = registry.preview_steps(scenario)
+    n_preview = CONTROLLERS[scenario.controller.kind].preview(scenario.controller)
     rec = TraceRecorder(steps)
     controller.reset()
     scheduler.reset()
     x = np.array(spec.x0, dtype=float)
     delta_prev = kappa_prev = 0.0
-    error = None
+    error = summary = road = None
     done = 0  # steps whose plant update happened: x is x_done
     t_loop = 0.0
-    summary = None
+    no_v2x: dict[str, float] = {}
     try:
-        road.start()
-        if link is not None:
-            link.start(road.route_geometry())
-        t_loop = time.perf_counter()
-        for k in range(steps):
-            sample = road.advance(k)
-            v2x = link.step(k, sample) if link is not None else None
-            friction = v2x.friction_ahead if v2x is not None else None
-            lam = scheduler.update(SchedulerInputs(
-                t_s=sample.t_s, x=x, delta_prev_rad=delta_prev, kappa_prev=kappa_prev, friction_ahead=friction,
-                weather=v2x.weather if v2x is not None else None, mu_true=sample.mu_true))
-            preview = road.preview(sample.s_m, n_preview)
-            delta, info = controller.act(Observation(x=x, delta_prev_rad=delta_prev, kappa_preview=preview,
-                                                     authority=lam,
-                                                     mu_estimate=friction.mu if friction is not None else None))
-            rec.record(k, {"t": sample.t_s, "s": sample.s_m, **dict(zip(STATE_COLUMNS, x, strict=True)),
-                           "delta": delta, **info, "lambda": lam, "kappa": sample.kappa,
-                           "mu_true": sample.mu_true, **sample.extra, **scheduler.last_gains,
-                           **(v2x.trace if v2x is not None else {})})
-            x = plant.step(x, delta, sample.kappa, sample.mu_true)
-            done = k + 1
-            road.write_back(x)
-            delta_prev, kappa_prev = delta, sample.kappa
-        t_loop = time.perf_counter() - t_loop
+        with contextlib.ExitStack() as stack:
+            env = world(scenario, spec, stack)
+            road, v2x = env.road, env.v2x
+            try:
+                t_loop = time.perf_counter()
+                for k in range(steps):
+                    sample = road.advance(k)
+                    status = v2x.step(k, sample.t_s, sample.s_m) if v2x is not None else None
+                    friction = status.friction_ahead if status is not None else None
+                    lam = scheduler.update(SchedulerInputs(
+                        t_s=sample.t_s, x=x, delta_prev_rad=delta_prev, kappa_prev=kappa_prev,
+                        friction_ahead=friction, weather=status.weather if status is not None else None,
+                        mu_true=sample.mu_true))
+                    preview = road.preview(sample.s_m, n_preview)
+                    delta, info = controller.act(Observation(
+                        x=x, delta_prev_rad=delta_prev, kappa_preview=preview, lam=lam,
+                        mu_estimate=friction.mu if friction is not None else None))
+                    rec.record(k, join_columns(
+                        {"t": sample.t_s, "s": sample.s_m, "e_y": x[0], "e_psi": x[1], "v_y": x[2], "r": x[3],
+                         "delta": delta},
+                        info, {"lambda": lam, "kappa": sample.kappa, "mu_true": sample.mu_true},
+                        sample.extra, scheduler.last_gains, status.trace if status is not None else no_v2x))
+                    x = plant.step(x, delta, sample.kappa, sample.mu_true)
+                    done = k + 1
+                    road.write_back(x)
+                    delta_prev, kappa_prev = delta, sample.kappa
+                t_loop = time.perf_counter() - t_loop
+            finally:  # before the stack closes the bus
+                if v2x is not None:
+                    summary = v2x.summary()
     except CosimError as exc:
         error = str(exc)
-    finally:
-        if link is not None:
-            summary = link.summary()
-            link.close()
-        road.close()
-    route_xy = road.route_xy()
+    route_xy = road.route_xy() if road is not None else None
     rec.record(done, {"t": done * scenario.dt_s, **dict(zip(STATE_COLUMNS, x, strict=True))})
     trace = rec.result()
     if summary is not None:  # what the world side sent, as the trace has it (the same in split mode)
@@ -114,4 +142,5 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, session=None) -> EpisodeR
     e_y = trace["e_y"][1:]
     delta = trace["delta"][:-1] if "delta" in trace else np.zeros(0)
     metrics = episode_metrics(e_y, delta) if len(e_y) else {}
-    return EpisodeResult(spec, trace, metrics, error, route_xy, t_loop if error is None else 0.0, summary)
+    counters = {**controller.counters, **scheduler.counters}
+    return EpisodeResult(spec, trace, metrics, error, route_xy, t_loop if error is None else 0.0, summary, counters)

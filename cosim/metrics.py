@@ -30,6 +30,6 @@ def episode_metrics(e_y_post: np.ndarray, delta: np.ndarray) -> dict[str, float 
     }
 
 
-def lambda_score(rmse_ey: float, max_abs_ey: float, mean_abs_delta: float) -> float:
+def lam_score(rmse_ey: float, max_abs_ey: float, mean_abs_delta: float) -> float:
     """Eq. (lamscore): J = RMSE + 0.5 max|e_y| + 0.5 mean|delta|."""
     return rmse_ey + 0.5 * max_abs_ey + 0.5 * mean_abs_delta

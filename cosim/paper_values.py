@@ -42,5 +42,5 @@ TABLE5 = {  # controller -> divergent of 125, RMSE (mean, std), mean max|e_y| (m
 }
 TABLE5_DIVERGENT = [(3, (0.4, 0.10)), (3, (-0.4, -0.10)), (4, (-0.4, -0.10))]  # (SAC seed, (e_y0, e_psi0))
 
-HYBRID_LAMBDA = 12.0
-LAMBDAS = (1, 2, 3, 5, 8, 10, 12, 15)
+HYBRID_LAM = 12.0
+LAMS = (1, 2, 3, 5, 8, 10, 12, 15)

@@ -15,9 +15,10 @@ from typing import Any
 
 import numpy as np
 
+from controllers.kinds import CONTROLLERS as KINDS
 from cosim import paper_values as paper
 from cosim.batch import Cell, run_cells
-from cosim.metrics import lambda_score
+from cosim.metrics import lam_score
 from cosim.scenario import Scenario, load_scenario
 
 PAPER_DIR = Path(__file__).resolve().parents[1] / "scenarios" / "paper"
@@ -28,7 +29,7 @@ CASES = ("case_a", "case_b", "case_c", "case_d")
 @dataclass(frozen=True)
 class ReproduceOptions:
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
-    lambdas: tuple[float, ...] = paper.LAMBDAS
+    lams: tuple[float, ...] = paper.LAMS
     case_c_repeats: int | None = None  # None: the scenario file's (20 noise seeds)
     workers: int = 2
     paper_dir: Path = PAPER_DIR
@@ -42,7 +43,7 @@ def _scenario(opts: ReproduceOptions, task: str, kind: str, sac_seed: int | None
     if opts.weights_dir is not None:
         sets.append(f"controller.sac.weights_dir={opts.weights_dir}")
     if lam is not None:
-        sets.append(f"scheduler.lambda_nom={lam}")
+        sets.append(f"scheduler.lam_nom={lam}")
     if task == "case_c" and opts.case_c_repeats is not None:
         sets.append(f"repeats={opts.case_c_repeats}")
     scenario = load_scenario(opts.paper_dir / f"{task}.yaml", sets)
@@ -55,8 +56,8 @@ def plan(opts: ReproduceOptions) -> list[Cell]:
     cells = []
     for task in ("nominal", *CASES, "multi_ic"):
         for kind in CONTROLLERS:
-            lams = opts.lambdas if (kind == "hybrid" and task == "nominal") else (paper.HYBRID_LAMBDA,)
-            seeds = opts.seeds if kind in ("sac", "hybrid") else (None,)
+            lams = opts.lams if (kind == "hybrid" and task == "nominal") else (paper.HYBRID_LAM,)
+            seeds = opts.seeds if KINDS[kind].learned else (None,)
             for lam in lams if kind == "hybrid" else (None,):
                 for seed in seeds:
                     label = {"task": task, "controller": kind, "sac_seed": seed, "lambda": lam}
@@ -75,7 +76,7 @@ def _per_seed(rows, metric: str, **match) -> np.ndarray:
 
 def aggregate(cells: list[Cell], docs: list[dict]) -> dict[str, Any]:
     rows = list(zip([c.label for c in cells], docs, strict=True))
-    lam12 = paper.HYBRID_LAMBDA
+    lam12 = paper.HYBRID_LAM
     out: dict[str, Any] = {"table2": {}, "table3": {}, "table4": {}, "table5": {}}
     for kind in CONTROLLERS:
         m = {"lambda": lam12} if kind == "hybrid" else {}
@@ -87,7 +88,7 @@ def aggregate(cells: list[Cell], docs: list[dict]) -> dict[str, Any]:
                                for case in CASES}
         eps = [(lab["sac_seed"], e) for lab, doc in _select(rows, task="multi_ic", controller=kind, **m)
                for e in doc["episodes"]]
-        replicas = 1 if kind in ("sac", "hybrid") else len({lab["sac_seed"] for lab, _ in rows} - {None}) or 1
+        replicas = 1 if KINDS[kind].learned else len({lab["sac_seed"] for lab, _ in rows} - {None}) or 1
         conv = [e for _, e in eps if not e["diverged"]]
         out["table5"][kind] = {
             "pairs": len(eps) * replicas,
@@ -100,7 +101,7 @@ def aggregate(cells: list[Cell], docs: list[dict]) -> dict[str, Any]:
     for lam in sorted({lab["lambda"] for lab, _ in rows if lab["controller"] == "hybrid" and lab["task"] == "nominal"}):
         stats = {key: _stats(_per_seed(rows, key, task="nominal", controller="hybrid", **{"lambda": lam}))
                  for key in ("rmse_ey", "max_abs_ey", "mean_abs_delta")}
-        stats["J"] = lambda_score(stats["rmse_ey"][0], stats["max_abs_ey"][0], stats["mean_abs_delta"][0])
+        stats["J"] = lam_score(stats["rmse_ey"][0], stats["max_abs_ey"][0], stats["mean_abs_delta"][0])
         out["table3"][lam] = stats
     return out
 
@@ -153,7 +154,7 @@ def report_markdown(res: dict[str, Any], opts: ReproduceOptions) -> str:
         lines.append(f"| {kind} | {t['divergent']}/{t['pairs']} ({ref[0]}/125) | {_fmt(t['rmse_ey'])} ({_ref(ref[1])}) "
                      f"| {_fmt(t['max_abs_ey'], 3)} ({_ref(ref[2], 3)}) |")
     lines += ["", "Divergent (SAC seed, (e_y0, e_psi0)) pairs:", ""]
-    for kind in ("sac", "hybrid"):
+    for kind in ("sac", "hybrid"):  # the paper's learned rows
         pairs = ", ".join(f"seed {s} ({x[0]:+.1f}, {x[1]:+.2f})" for s, x in res["table5"][kind]["divergent_pairs"])
         lines.append(f"- {kind}: {pairs or 'none'}")
     lines.append("- paper (both): " + ", ".join(f"seed {s} ({x[0]:+.1f}, {x[1]:+.2f})" for s, x in
@@ -170,8 +171,8 @@ def figure1(opts: ReproduceOptions, out: Path) -> None:
     seed = opts.seeds[0]
     results = []
     for kind in CONTROLLERS:
-        sc = _scenario(opts, "nominal", kind, seed if kind in ("sac", "hybrid") else None,
-                       paper.HYBRID_LAMBDA if kind == "hybrid" else None)
+        sc = _scenario(opts, "nominal", kind, seed if KINDS[kind].learned else None,
+                       paper.HYBRID_LAM if kind == "hybrid" else None)
         results.append(run_episode(sc, sc.episodes()[0]))
     labels = [k if k in ("pid", "mpc") else f"{k} (seed {seed})" for k in CONTROLLERS]
     plot_episodes(results, out / "fig1.png", title="nominal task, x0 = (0.2, 0.05, 0, 0)", labels=labels)

@@ -1,14 +1,16 @@
 """Roads: where the ego is, the curvature ahead and the true friction under it.
 
 A road is stepped once per control step, before the controller acts. `straight`
-is the paper's analytic road; `sumo` (cosim.sumo) puts SUMO in the loop. Both
-answer the same questions, so the episode loop has no special case for either.
+is the paper's analytic road; `sumo` (cosim.sumo) puts SUMO in the loop; `RemoteRoad`
+(cosim.split) reads a world process's frames. All answer the same questions, so the
+episode loop has no special case for any. A road is a context manager: entering starts
+it (and closes it again if starting fails), leaving closes it.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, Self
 
 import numpy as np
 
@@ -25,6 +27,10 @@ class RoadSample:
 
 
 class Road(Protocol):
+    def __enter__(self) -> Self: ...
+
+    def __exit__(self, *exc: object) -> None: ...
+
     def start(self) -> None: ...
 
     def advance(self, k: int) -> RoadSample: ...
@@ -41,10 +47,26 @@ class Road(Protocol):
         """The route polyline (n x 2, m) for the map plot, or None for an analytic road."""
         ...
 
-    # SUMO-backed roads also have route_geometry() (the RouteGeometry V2X locates messages on)
+    # roads with a route (RoadConfig.has_route) also have route_geometry(), the RouteGeometry V2X
+    # locates messages on
 
 
-class StraightRoad:
+class RoadLifetime:
+    """`with road:` starts it and closes it; a start that fails closes what it had opened."""
+
+    def __enter__(self) -> Self:
+        try:
+            self.start()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class StraightRoad(RoadLifetime):
     """kappa = 0 everywhere, constant friction; s advances at v_x."""
 
     def __init__(self, mu: float, speed_mps: float, dt_s: float) -> None:

@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from controllers.files import atomic_write
+from controllers.kinds import CONTROLLERS
 from cosim.episode import EpisodeResult
 from cosim.scenario import Scenario
 
@@ -35,11 +37,14 @@ def episode_entry(scenario: Scenario, result: EpisodeResult) -> dict[str, Any]:
         "x0": list(result.spec.x0),
         "seed": result.spec.seed,
     }
-    if scenario.controller.kind in ("sac", "hybrid"):
+    kind = CONTROLLERS[scenario.controller.kind]
+    if kind.learned:
         entry["sac_seed"] = scenario.controller.sac.seed
-    if scenario.controller.kind == "hybrid":
+    if kind.scheduled:
         entry["scheduler"] = scenario.scheduler.kind
     entry.update(result.metrics)
+    if result.counters:
+        entry["counters"] = dict(result.counters)
     if result.summary:
         entry.update(result.summary)
     if result.error:
@@ -57,12 +62,6 @@ def summarize(entries: list[dict[str, Any]]) -> dict[str, Any]:
             summary[f"{key}_mean"] = float(vals.mean())
             summary[f"{key}_std"] = float(vals.std())
     return summary
-
-
-def atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
 
 
 def trace_csv(results: list[EpisodeResult]) -> str:

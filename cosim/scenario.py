@@ -4,6 +4,11 @@ Defaults are the paper's nominal task (Table 1 vehicle, x0 = (0.2, 0.05, 0, 0),
 400 steps of 0.05 s, straight dry road, MPC). `load_scenario` reads YAML, applies
 `--set dotted.key=value` overrides and validates; every problem a user can cause
 becomes one `CosimError` line naming the file, the field and what was expected.
+
+The schema is a leaf of the engine: it imports the parameter models of the libraries
+(`controllers`, `v2x`) and of the road and weather sections, never the engine that runs
+them. A kind (`controller.kind`, `scheduler.kind`) is checked against the kind's own
+mapping in its library; a road kind is its config class in `RoadConfig`.
 """
 
 from __future__ import annotations
@@ -11,31 +16,32 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import Field, ValidationError, model_validator
 
-from controllers.mpc import MpcConfig
-from controllers.pid import PidGains
+from controllers.kinds import ControllerConfig
+from controllers.params import Params
 from controllers.schedulers.variants import SchedulerConfig
 from controllers.vehicle import VehicleParams
 from cosim.errors import CosimError
 from cosim.sumo.config import SumoRoadConfig
 from cosim.v2x_config import V2XConfig
+from v2x.messages import SurfaceState
 
 DEFAULT_STEPS = 400
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
 
 
-class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+class VehicleConfig(Params):
+    """Table 1 of the paper, defaults from `VehicleParams` (the sample time is the scenario's `dt_s`).
 
-
-class VehicleConfig(Strict):
-    """Table 1 of the paper, defaults from `VehicleParams` (the sample time is the scenario's `dt_s`)."""
+    ``vx_mps`` is the one ego speed of a scenario: SUMO moves the ego at it, and the plant, the MPC,
+    the PID and the curvature feedforwards are built for it.
+    """
 
     mass_kg: Positive = VehicleParams.mass_kg
     yaw_inertia_kgm2: Positive = VehicleParams.yaw_inertia_kgm2
@@ -43,20 +49,22 @@ class VehicleConfig(Strict):
     lr_m: Positive = VehicleParams.lr_m
     cf_n_per_rad: Positive = VehicleParams.cf_n_per_rad
     cr_n_per_rad: Positive = VehicleParams.cr_n_per_rad
-    vx_mps: Positive = VehicleParams.vx_mps
+    vx_mps: Annotated[float, Field(ge=5.0, le=35.0)] = VehicleParams.vx_mps
 
     def params(self, dt_s: float) -> VehicleParams:
-        return VehicleParams(**self.model_dump(), dt_s=dt_s)
+        return VehicleParams(mass_kg=self.mass_kg, yaw_inertia_kgm2=self.yaw_inertia_kgm2, lf_m=self.lf_m,
+                             lr_m=self.lr_m, cf_n_per_rad=self.cf_n_per_rad, cr_n_per_rad=self.cr_n_per_rad,
+                             vx_mps=self.vx_mps, dt_s=dt_s)
 
 
-class InitialState(Strict):
+class InitialState(Params):
     e_y: float = 0.2
     e_psi: float = 0.05
     v_y: float = 0.0
     r: float = 0.0
 
 
-class InitialGrid(Strict):
+class InitialGrid(Params):
     """A grid of initial conditions (the paper's multi-IC ensemble): every (e_y, e_psi) pair."""
 
     e_y: list[float] = Field(min_length=1)
@@ -65,14 +73,15 @@ class InitialGrid(Strict):
     r: float = 0.0
 
 
-class StraightRoadConfig(Strict):
+class StraightRoadConfig(Params):
     """The paper's analytic straight road: kappa = 0, constant friction."""
 
+    has_route: ClassVar[bool] = False  # no route geometry: nothing to place V2X sources on, nothing to serve
     kind: Literal["straight"] = "straight"
     mu: Annotated[float, Field(ge=0, le=1.2)] = 1.0
 
 
-class PlantConfig(Strict):
+class PlantConfig(Params):
     """Perturbations of the true plant against the controllers' nominal model."""
 
     stiffness_scale: Positive = 1.0  # Case D: 0.8
@@ -80,30 +89,7 @@ class PlantConfig(Strict):
     tyre: Literal["brush", "linear"] = "brush"
 
 
-class SacConfig(Strict):
-    seed: Annotated[int, Field(ge=0)] = 0
-    weights_dir: Path | None = None  # None: the committed actors
-
-
-class ControllerConfig(Strict):
-    """`kind` selects the controller; each kind reads its own section (the hybrid reads mpc and sac)."""
-
-    kind: str = "mpc"
-    pid: PidGains = PidGains()
-    mpc: MpcConfig = MpcConfig()
-    sac: SacConfig = SacConfig()
-
-    @field_validator("kind")
-    @classmethod
-    def _known_kind(cls, kind: str) -> str:
-        from cosim.registry import CONTROLLERS
-
-        if kind not in CONTROLLERS:
-            raise ValueError(f"expected one of {sorted(CONTROLLERS)}, got {kind!r}")
-        return kind
-
-
-class OutputsConfig(Strict):
+class OutputsConfig(Params):
     trace: bool = True
     plot: bool = True
 
@@ -120,7 +106,7 @@ class EpisodeSpec:
     seed: int
 
 
-class Scenario(Strict):
+class Scenario(Params):
     name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
     seed: Annotated[int, Field(ge=0)] = 0
     steps: Annotated[int, Field(ge=1)] | None = None
@@ -140,8 +126,13 @@ class Scenario(Strict):
     def _one_length(self) -> Scenario:
         if self.steps is not None and self.duration_s is not None:
             raise ValueError("give either steps or duration_s, not both")
-        if self.v2x.enabled and self.road.kind != "sumo":
+        if self.v2x.enabled and not self.road.has_route:
             raise ValueError("v2x.enabled needs a SUMO road (road.kind: sumo): the sources live in SUMO")
+        labels = {s.label for s in SurfaceState}
+        unknown = sorted(set(self.scheduler.friction.surface_gain) - labels)
+        if unknown:
+            raise ValueError(f"scheduler.friction.surface_gain: unknown surface states {unknown}, "
+                             f"expected from {[s.label for s in SurfaceState]}")
         return self
 
     @property
@@ -155,6 +146,10 @@ class Scenario(Strict):
     def params(self) -> VehicleParams:
         """The controllers' nominal vehicle model."""
         return self.vehicle.params(self.dt_s)
+
+    def run_id(self, spec: EpisodeSpec) -> str:
+        """The episode's name on the bus and between the processes of split mode."""
+        return f"{self.name}-{spec.index}"
 
     def episodes(self) -> list[EpisodeSpec]:
         """Initial conditions (one, or the grid e_y-major) times `repeats` noise seeds."""

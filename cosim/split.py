@@ -16,17 +16,25 @@ world waits for each ego state anyway, so it is never more than one step ahead).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Self
 
 import msgspec
 import numpy as np
 
+from controllers.kinds import CONTROLLERS
 from cosim.errors import CosimError
-from cosim.road import RoadSample
+from cosim.road import RoadLifetime, RoadSample
+from cosim.roads import build_road
+from cosim.scenario import EpisodeSpec, Scenario
+from cosim.v2x_link import WorldSideV2X, source_kinds
+from v2x.bus import BusPublisher
+from v2x.errors import V2XError
 
 TIMEOUT_S = 30.0
 
@@ -116,33 +124,42 @@ class _Channel:
         self.pub.undeclare()
         self._inbox.close()
 
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
 
 ENCODER = msgspec.msgpack.Encoder()
 
 
-def serve_episode(scenario, spec, session) -> None:
+def serve_episode(scenario: Scenario, spec: EpisodeSpec, session) -> None:
     """The world side of one episode: SUMO, V2X sources and the road frames, in lockstep with the ego."""
-    from cosim import registry
-    from cosim.v2x_link import V2XWorldRoad, source_kinds
-    from v2x.bus import BusPublisher
+    run_id = scenario.run_id(spec)
+    cfg = scenario.v2x
+    n_preview = CONTROLLERS[scenario.controller.kind].preview(scenario.controller)
+    with contextlib.ExitStack() as stack:
+        chan = stack.enter_context(_Channel(session, road_key(run_id), ego_key(run_id),
+                                            msgspec.msgpack.Decoder(EgoState)))
 
-    run_id = f"{scenario.name}-{spec.index}"
-    road = registry.build_road(scenario, spec)
-    if scenario.v2x.enabled:
-        bus_config = split_bus_config(scenario.v2x.bus, run_id)
-        road = V2XWorldRoad(road, scenario.v2x, spec.seed,  # the frames are flushed by the express road frame
-                            lambda: BusPublisher(session, bus_config, source_kinds(scenario.v2x), express=False,
-                                                 send_marker=False))
-    chan = _Channel(session, road_key(run_id), ego_key(run_id), msgspec.msgpack.Decoder(EgoState))
-    n_preview = registry.preview_steps(scenario)
+        def fail(k: int, exc: CosimError) -> None:
+            chan.pub.put(ENCODER.encode(RoadFrame(k, 0.0, 0.0, 0.0, 0.0, [], {}, str(exc))))
 
-    def fail(k: int, exc: CosimError) -> None:
-        chan.pub.put(ENCODER.encode(RoadFrame(k, 0.0, 0.0, 0.0, 0.0, [], {}, str(exc))))
-
-    try:
         chan.wait_matched("the road frames")
+        world_side = None
         try:
-            road.start()
+            road = stack.enter_context(build_road(scenario, spec))
+            if cfg.enabled:  # the frames are flushed by the express road frame
+                publisher = stack.enter_context(BusPublisher(session, split_bus_config(cfg.bus, run_id),
+                                                             source_kinds(cfg), express=False, send_marker=False))
+                try:
+                    publisher.wait_ready()
+                except V2XError as exc:
+                    raise CosimError(f"v2x: the bus did not come up: {exc}") from None
+                world_side = WorldSideV2X(cfg, road.route_geometry(), road.lane_frictions(), scenario.road.weather,
+                                          spec.seed, publisher)
+                road.add_step_listener(world_side.step)
         except CosimError as exc:
             return fail(-1, exc)
         chan.pub.put(ENCODER.encode(RouteInit(route_shapes(road.route_geometry()))))
@@ -157,17 +174,14 @@ def serve_episode(scenario, spec, session) -> None:
                 preview = road.preview(sample.s_m, n_preview)
             except CosimError as exc:
                 return fail(k, exc)
-            marker = road.world.last_counts if scenario.v2x.enabled else None
+            marker = world_side.last_counts if world_side is not None else None
             chan.pub.put(ENCODER.encode(RoadFrame(k, sample.t_s, sample.s_m, sample.kappa, sample.mu_true,
                                                   [float(v) for v in preview], dict(sample.extra),
                                                   v2x_marker=marker)))
         chan.get("final ego state")
-    finally:
-        chan.close()
-        road.close()
 
 
-class RemoteRoad:
+class RemoteRoad(RoadLifetime):
     """The ego side's road: frames from the world process instead of a local SUMO."""
 
     def __init__(self, session, run_id: str, on_marker=None) -> None:
@@ -225,13 +239,14 @@ class RemoteRoad:
         return None if self.route is None else np.asarray(self.route.points_m)
 
 
-def serve_world(scenario_path: str, overrides: list[str], listen: str) -> int:
+def serve_world(scenario: Scenario, listen: str) -> int:
     """`cosim world`: serve every episode of the scenario, in order, to one ego process."""
-    from cosim.scenario import load_scenario
     from v2x.sessions import open_session
 
-    scenario = load_scenario(scenario_path, overrides)
-    session = open_session(listen=[listen])
+    try:
+        session = open_session(listen=[listen])
+    except V2XError as exc:
+        raise CosimError(f"--listen {listen}: {exc}") from None
     try:
         for spec in scenario.episodes():
             serve_episode(scenario, spec, session)

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
+from controllers.params import Params
 from v2x.bus import BusConfig
 from v2x.channel import ChannelConfig
 from v2x.security import VerifierConfig
@@ -20,11 +21,7 @@ from v2x.sources import VehicleReporterConfig, WeatherServiceConfig
 from v2x.world_model import WorldModelConfig
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class RsuSpec(_Strict):
+class RsuSpec(Params):
     """A roadside unit beside the route that measures the friction of the edges it watches."""
 
     name: str = Field(pattern=r"^[A-Za-z0-9_-]+$")
@@ -40,7 +37,7 @@ class RsuSpec(_Strict):
     key_seed: str | None = None  # None: "cosim-<name>"
 
 
-class SpooferSpec(_Strict):
+class SpooferSpec(Params):
     """An attacker that broadcasts 'dry road' friction reports for a stretch of the route with an untrusted key."""
 
     name: str = Field("spoofer", pattern=r"^[A-Za-z0-9_-]+$")
@@ -52,7 +49,7 @@ class SpooferSpec(_Strict):
     active_s: tuple[float, float] = (0.0, float("inf"))  # when it transmits (episode time)
 
 
-class V2XConfig(_Strict):
+class V2XConfig(Params):
     enabled: bool = False
     preview_m: float = Field(150.0, gt=0, description="friction ahead counts within this distance")
     rsus: tuple[RsuSpec, ...] = ()

@@ -1,20 +1,21 @@
 """V2X in the episode loop: sources fed by the SUMO bridge, the Zenoh lockstep bus, the ego's world model.
 
-World side (`WorldSideV2X`), per step: roadside units report the true friction of
-the edges they watch (+ noise), vehicles ahead report their friction-device
-readings, the weather service reports the worst surface ahead, spoofers send
-their lies; every message is signed, passed through the channel model and
-published with its delivery time, then the step's end marker.
-Ego side (`EgoSideV2X`): waits for the marker, verifies what is due, folds it into
-the world model and answers the scheduler's questions in plain data.
-`V2XWorldRoad` runs the world side with the road (in this process, or in the world
-process of split mode); `EgoV2X` is the ego's end; `embedded` wires both here.
+World side (`WorldSideV2X`), a step listener of the SUMO road: per step, roadside units
+report the true friction of the edges they watch (+ noise), vehicles ahead report their
+friction-device readings, the weather service reports the worst surface ahead, spoofers
+send their lies; every message is signed, passed through the channel model and published
+with its delivery time, then the step's end marker.
+Ego side (`EgoV2X`): waits for the marker, verifies what is due, folds it into the world
+model and answers the scheduler's questions in plain data.
+Which process holds which side, and who opens and closes the bus, is `cosim.world`'s
+(embedded) and `cosim.split`'s (split mode) business; both sides here only take what they use.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -22,6 +23,8 @@ import numpy as np
 from controllers.schedulers.base import FrictionAhead, WeatherNow
 from cosim.errors import CosimError
 from cosim.v2x_config import RsuSpec, SpooferSpec, V2XConfig
+from cosim.weather import WeatherTimeline
+from v2x.bus import BusPublisher, BusSubscriber
 from v2x.channel import ChannelModel
 from v2x.errors import V2XError
 from v2x.messages import FrictionMethod, FrictionReport, MessageKind, Position, PrecipitationType, SurfaceState
@@ -39,14 +42,6 @@ from v2x.sources import (
     WeatherState,
 )
 from v2x.world_model import WorldModel
-
-# cosim.weather surface states -> the broadcast's, and back to the scheduler's names
-TO_V2X_SURFACE = {"dry": SurfaceState.DRY, "damp": SurfaceState.DAMP, "wet": SurfaceState.WET,
-                  "flooded": SurfaceState.STANDING_WATER, "snow": SurfaceState.SNOW, "ice": SurfaceState.ICE}
-FROM_V2X_SURFACE = {SurfaceState.DRY: "dry", SurfaceState.DAMP: "damp", SurfaceState.WET: "wet",
-                    SurfaceState.STANDING_WATER: "flooded", SurfaceState.SLUSH: "snow", SurfaceState.SNOW: "snow",
-                    SurfaceState.FROST: "ice", SurfaceState.ICE: "ice", SurfaceState.BLACK_ICE: "ice"}
-SURFACE_ORDER = ("dry", "damp", "wet", "flooded", "snow", "ice")  # increasingly slippery
 
 
 def key_seeds(config: V2XConfig) -> dict[str, str]:
@@ -114,12 +109,15 @@ def rsu_config(spec: RsuSpec, route) -> RoadsideUnitConfig:
 
 
 class WorldSideV2X:
-    """Builds and publishes each step's messages from what the SUMO bridge knows."""
+    """Builds and publishes each step's messages from what SUMO knows: a step listener of the SUMO road.
 
-    def __init__(self, config: V2XConfig, road, seed: int, publisher) -> None:
-        bridge = road.bridge
-        self.config, self.bridge, self.weather = config, bridge, road.config.weather
-        route = bridge.route
+    ``lane_frictions`` is the road's live view of the route lanes' true friction (what the RSUs
+    measure), ``weather`` the scenario's timeline (what the weather service reports).
+    """
+
+    def __init__(self, config: V2XConfig, route, lane_frictions: Mapping[str, float], weather: WeatherTimeline,
+                 seed: int, publisher: BusPublisher) -> None:
+        self.config, self.weather, self._lane_mu = config, weather, lane_frictions
         self.route = route
         self.rsus = [RoadsideUnit(rsu_config(spec, route), seed) for spec in config.rsus]
         self.vehicles = VehicleReporter(config.vehicles, seed) if config.vehicles is not None else None
@@ -133,24 +131,22 @@ class WorldSideV2X:
         self.last_counts: dict[str, int] = {}  # frames per source of the last step: its lockstep marker
 
     def weather_state(self, t_s: float, s_m: float) -> WeatherState:
-        worst, rain = "dry", 0.0
+        worst, rain = SurfaceState.DRY, 0.0  # the states are ordered by slipperiness
         for span, profile in self._profiles:
             if span.s1_m < s_m or span.s0_m > s_m + self.config.weather_radius_m:
                 continue
             cond = profile.conditions_at(t_s)
             rain = max(rain, cond.rain_mm_h)
-            if SURFACE_ORDER.index(cond.state) > SURFACE_ORDER.index(worst):
-                worst = cond.state
+            worst = max(worst, cond.state)
         return WeatherState(precipitation=PrecipitationType.RAIN if rain > 0 else PrecipitationType.NONE,
-                            precipitation_rate_mmph=rain, surface=TO_V2X_SURFACE[worst])
+                            precipitation_rate_mmph=rain, surface=worst)
 
     def step(self, k: int, sample) -> dict[str, int]:
+        """The road's step listener: this step's messages from the bridge's sample; their counts for the trace."""
         t = sample.t_s
         outgoing: list[Outgoing] = []
-        if self.rsus:
-            lane_mu = self.bridge.lane_frictions()
-            for rsu in self.rsus:
-                outgoing += rsu.due(t, lane_mu)
+        for rsu in self.rsus:
+            outgoing += rsu.due(t, self._lane_mu)
         if self.vehicles is not None:
             obs = [VehicleObservation(v.vehicle_id, v.x_m, v.y_m, v.lane_id, v.friction_reading, v.s_m)
                    for v in sample.traffic if v.friction_reading is not None]
@@ -210,10 +206,14 @@ class EgoV2XStatus:
     trace: dict[str, float] = field(default_factory=dict)
 
 
-class EgoSideV2X:
-    """Receives, verifies and folds messages into the world model; answers in plain data."""
+class EgoV2X:
+    """The ego's end of V2X: receiver, world model and the scheduler's inputs in plain data.
 
-    def __init__(self, config: V2XConfig, route, subscriber) -> None:
+    Built once the route is known, on a subscriber that is ready; whoever opened the
+    subscriber closes it.
+    """
+
+    def __init__(self, config: V2XConfig, route, subscriber: BusSubscriber) -> None:
         self.config = config
         trust = TrustList.from_seeds(key_seeds(config))
         locate = RouteLocator(route)
@@ -238,7 +238,7 @@ class EgoSideV2X:
         est = self.world.friction_ahead(s_m, self.config.preview_m, t_s)
         info = self.world.weather(t_s)
         friction = None if est is None else FrictionAhead(mu=est.mu, age_s=est.age_s, confidence=est.confidence)
-        weather = None if info is None else WeatherNow(FROM_V2X_SURFACE[info.broadcast.surface], info.age_s)
+        weather = None if info is None else WeatherNow(info.broadcast.surface.label, info.age_s)
         trace = {"v2x_delivered": len(report.deliveries), "v2x_accepted": len(report.accepted),
                  "v2x_rejected": rejected, "mu_est": est.mu if est else float("nan"),
                  "mu_est_age": est.age_s if est else float("nan"),
@@ -247,87 +247,3 @@ class EgoSideV2X:
 
     def summary(self) -> dict[str, Any]:
         return {"receiver": dict(sorted(self.verifier.counts.items()))}
-
-
-class V2XWorldRoad:
-    """A SUMO road whose every advance also runs the world side of V2X; its counts join the road sample."""
-
-    def __init__(self, road, config: V2XConfig, seed: int, publisher_factory, owns_publisher: bool = True) -> None:
-        self.road, self.config, self.seed = road, config, seed
-        self._factory, self._owns = publisher_factory, owns_publisher
-        self.publisher = None
-        self.world: WorldSideV2X | None = None
-
-    @property
-    def last(self):
-        return self.road.last
-
-    def start(self) -> None:
-        self.road.start()
-        try:
-            self.publisher = self._factory()
-            self.publisher.wait_ready()
-        except V2XError as exc:
-            raise CosimError(f"v2x: the bus did not come up: {exc}") from None
-        self.world = WorldSideV2X(self.config, self.road, self.seed, self.publisher)
-
-    def advance(self, k: int):
-        sample = self.road.advance(k)
-        counts = self.world.step(k, self.road.last)
-        return replace(sample, extra={**sample.extra, **counts})
-
-    def preview(self, s_m: float, n: int):
-        return self.road.preview(s_m, n)
-
-    def write_back(self, x) -> None:
-        self.road.write_back(x)
-
-    def route_geometry(self):
-        return self.road.route_geometry()
-
-    def route_xy(self):
-        return self.road.route_xy()
-
-    def close(self) -> None:
-        try:
-            if self.publisher is not None and self._owns:
-                self.publisher.close()
-        finally:
-            self.road.close()
-
-
-class EgoV2X:
-    """The ego's end of the bus: the receiver, world model and scheduler inputs (built once the route is known)."""
-
-    def __init__(self, config: V2XConfig, subscriber, closer) -> None:
-        self.config, self.subscriber, self._closer = config, subscriber, closer
-        self.ego: EgoSideV2X | None = None
-
-    def start(self, route) -> None:
-        try:
-            self.subscriber.wait_ready()
-        except V2XError as exc:
-            raise CosimError(f"v2x: the bus did not come up: {exc}") from None
-        self.ego = EgoSideV2X(self.config, route, self.subscriber)
-
-    def step(self, k: int, sample) -> EgoV2XStatus:
-        return self.ego.step(k, sample.t_s, sample.s_m)
-
-    def summary(self) -> dict[str, Any]:
-        return self.ego.summary() if self.ego is not None else {}
-
-    def close(self) -> None:
-        self._closer()
-
-
-def embedded(config: V2XConfig, road, seed: int, run_id: str) -> tuple[V2XWorldRoad, EgoV2X]:
-    """Both ends in this process: two Zenoh peer sessions over loopback (explicit endpoints, no scouting)."""
-    from v2x.sessions import EmbeddedBus
-
-    bus_config = config.bus.model_copy(update={"run_id": run_id})
-    try:
-        bus = EmbeddedBus(bus_config, source_kinds(config))
-    except V2XError as exc:
-        raise CosimError(f"v2x: cannot open the Zenoh bus: {exc}") from None
-    world = V2XWorldRoad(road, config, seed, lambda: bus.publisher, owns_publisher=False)  # the bus closes it
-    return world, EgoV2X(config, bus.subscriber, bus.close)

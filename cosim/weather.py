@@ -45,13 +45,22 @@ from dataclasses import dataclass
 from typing import Annotated, ClassVar, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BeforeValidator, Field, PlainSerializer, model_validator
 
-SurfaceState = Literal["dry", "damp", "wet", "flooded", "snow", "ice"]
+from controllers.params import Params
+from v2x.messages import SurfaceState
 
-_NOMINAL_FRICTION: tuple[tuple[str, float], ...] = (
-    ("dry", 1.0), ("damp", 0.8), ("wet", 0.6), ("flooded", 0.35), ("snow", 0.25), ("ice", 0.10),
-)
+# a surface state as scenario files write it: its label ("wet"), parsed into the one vocabulary
+Surface = Annotated[
+    SurfaceState,
+    BeforeValidator(lambda v: SurfaceState.from_label(v) if isinstance(v, str) else v),
+    PlainSerializer(lambda s: s.label, return_type=str),
+]
+
+_NOMINAL_FRICTION: dict[SurfaceState, float] = {
+    SurfaceState.DRY: 1.0, SurfaceState.DAMP: 0.8, SurfaceState.WET: 0.6, SurfaceState.FLOODED: 0.35,
+    SurfaceState.SNOW: 0.25, SurfaceState.ICE: 0.10,
+}
 DRIZZLE_MAX_MM_H = 0.5
 HEAVY_RAIN_MM_H = 7.6
 _FLOODED_FLOOR_MM_H = 30.0
@@ -59,10 +68,10 @@ _FLOODED_FLOOR_MM_H = 30.0
 
 def nominal_friction(state: SurfaceState) -> float:
     """Nominal μ of a surface state (table in the module docstring; wet/flooded: mid-range)."""
-    return dict(_NOMINAL_FRICTION)[state]
+    return _NOMINAL_FRICTION[state]
 
 
-def table_friction(table: dict[str, float], state: SurfaceState) -> float:
+def table_friction(table: dict[SurfaceState, float], state: SurfaceState) -> float:
     """μ of ``state``: the scenario's override in ``table`` if it has one, else the nominal value."""
     return table.get(state, nominal_friction(state))
 
@@ -74,16 +83,14 @@ def rain_surface(intensity_mm_h: float) -> tuple[SurfaceState, float]:
     over 0.5-7.6 mm/h, flooded 0.40→0.30 over 7.6-30 mm/h.
     """
     if intensity_mm_h < DRIZZLE_MAX_MM_H:
-        return "damp", nominal_friction("damp")
+        return SurfaceState.DAMP, nominal_friction(SurfaceState.DAMP)
     if intensity_mm_h < HEAVY_RAIN_MM_H:
-        return "wet", float(np.interp(intensity_mm_h, [DRIZZLE_MAX_MM_H, HEAVY_RAIN_MM_H], [0.70, 0.50]))
-    return "flooded", float(np.interp(intensity_mm_h, [HEAVY_RAIN_MM_H, _FLOODED_FLOOR_MM_H], [0.40, 0.30]))
+        return SurfaceState.WET, float(np.interp(intensity_mm_h, [DRIZZLE_MAX_MM_H, HEAVY_RAIN_MM_H], [0.70, 0.50]))
+    return SurfaceState.FLOODED, float(np.interp(intensity_mm_h, [HEAVY_RAIN_MM_H, _FLOODED_FLOOR_MM_H], [0.40, 0.30]))
 
 
-class _Event(BaseModel):
+class _Event(Params):
     """Common fields: when, where, and how fast the surface changes."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     t_s: float = Field(ge=0.0, description="episode time the event starts (s)")
     edges: tuple[str, ...] | None = Field(None, min_length=1, description="edges it applies to; None = all")
@@ -107,7 +114,7 @@ class _Event(BaseModel):
         a, b = self.s_range_m
         return s_span_m[0] <= b and s_span_m[1] >= a and (s_span_m[0] < b or s_span_m[0] == s_span_m[1])
 
-    def target(self, table: dict[str, float]) -> tuple[SurfaceState, float]:
+    def target(self, table: dict[SurfaceState, float]) -> tuple[SurfaceState, float]:
         """Surface state and μ the event leads to."""
         raise NotImplementedError
 
@@ -118,7 +125,7 @@ class RainEvent(_Event):
     kind: Literal["rain"] = "rain"
     intensity_mm_h: float = Field(gt=0.0, description="rain intensity (mm/h)")
 
-    def target(self, table: dict[str, float]) -> tuple[SurfaceState, float]:
+    def target(self, table: dict[SurfaceState, float]) -> tuple[SurfaceState, float]:
         state, mu = rain_surface(self.intensity_mm_h)
         return state, table.get(state, mu)
 
@@ -128,7 +135,7 @@ class _FixedSurfaceEvent(_Event):
 
     surface: ClassVar[SurfaceState]
 
-    def target(self, table: dict[str, float]) -> tuple[SurfaceState, float]:
+    def target(self, table: dict[SurfaceState, float]) -> tuple[SurfaceState, float]:
         return self.surface, table_friction(table, self.surface)
 
 
@@ -136,31 +143,31 @@ class DryingEvent(_FixedSurfaceEvent):
     """Rain stops and the road dries (slow: give it a long ``transition_s``)."""
 
     kind: Literal["drying"] = "drying"
-    surface: ClassVar[SurfaceState] = "dry"
+    surface: ClassVar[SurfaceState] = SurfaceState.DRY
 
 
 class FreezingEvent(_FixedSurfaceEvent):
     """The water film freezes: ice."""
 
     kind: Literal["freezing"] = "freezing"
-    surface: ClassVar[SurfaceState] = "ice"
+    surface: ClassVar[SurfaceState] = SurfaceState.ICE
 
 
 class SnowEvent(_FixedSurfaceEvent):
     """Snow covers the road."""
 
     kind: Literal["snow"] = "snow"
-    surface: ClassVar[SurfaceState] = "snow"
+    surface: ClassVar[SurfaceState] = SurfaceState.SNOW
 
 
 class SurfaceEvent(_Event):
     """Set a surface state directly, optionally with an exact μ."""
 
     kind: Literal["surface"] = "surface"
-    state: SurfaceState
+    state: Surface
     friction: float | None = Field(None, gt=0.0, le=2.0, description="μ; None = the state's nominal value")
 
-    def target(self, table: dict[str, float]) -> tuple[SurfaceState, float]:
+    def target(self, table: dict[SurfaceState, float]) -> tuple[SurfaceState, float]:
         if self.friction is not None:
             return self.state, self.friction
         return self.state, table_friction(table, self.state)
@@ -228,14 +235,12 @@ class FrictionProfile:
         return self.conditions_at(t_s).friction
 
 
-class WeatherTimeline(BaseModel):
+class WeatherTimeline(Params):
     """Scenario weather: an initial surface and timed events (see the module docstring)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    initial: SurfaceState = "dry"
+    initial: Surface = SurfaceState.DRY
     transition_s: float = Field(30.0, ge=0.0, description="default transition time of events (s)")
-    friction_table: dict[SurfaceState, float] = Field(
+    friction_table: dict[Surface, float] = Field(
         default_factory=dict, description="overrides of the nominal μ per state"
     )
     events: tuple[WeatherEvent, ...] = ()
@@ -244,7 +249,7 @@ class WeatherTimeline(BaseModel):
     def _check_table(self):
         for state, mu in self.friction_table.items():
             if not 0.0 < mu <= 2.0:
-                raise ValueError(f"friction_table.{state}: expected 0 < μ ≤ 2, got {mu}")
+                raise ValueError(f"friction_table.{state.label}: expected 0 < μ ≤ 2, got {mu}")
         return self
 
     def _mu(self, state: SurfaceState) -> float:

@@ -7,4 +7,4 @@ initial_state:
   e_psi: [-0.10, 0.10]
 road: {kind: straight}
 controller: {kind: hybrid}
-scheduler: {kind: all, lambda_nom: 12.0}
+scheduler: {kind: all, lam_nom: 12.0}

@@ -24,4 +24,4 @@ v2x:
 controller:
   kind: hybrid
   mpc: {v2x_adapted: true}
-scheduler: {kind: all, lambda_nom: 12.0}
+scheduler: {kind: all, lam_nom: 12.0}

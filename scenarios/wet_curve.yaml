@@ -30,4 +30,4 @@ controller:
   kind: hybrid
   sac: {seed: 0}
   mpc: {v2x_adapted: true}
-scheduler: {kind: all, lambda_nom: 12.0}
+scheduler: {kind: all, lam_nom: 12.0}

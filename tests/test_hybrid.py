@@ -50,7 +50,7 @@ def test_hybrid_of_real_mpc_and_sac_is_bounded(x, lam, sac_weights_dir):
 
     p = VehicleParams()
     ctrl = HybridController(MpcController(p), SacController(SacActor.for_seed(0, sac_weights_dir), p))
-    delta, info = ctrl.act(Observation(x=np.array(x), authority=lam))
+    delta, info = ctrl.act(Observation(x=np.array(x), lam=lam))
     assert abs(delta) <= 0.4
     if lam == 0:
         assert delta == info["delta_mpc"]
@@ -60,5 +60,5 @@ def test_hybrid_of_real_mpc_and_sac_is_bounded(x, lam, sac_weights_dir):
 
 def test_hybrid_uses_the_scheduler_lambda():
     ctrl = HybridController(Const(0.1), Const(0.3))
-    delta, info = ctrl.act(Observation(x=np.zeros(4), authority=1.0))
+    delta, info = ctrl.act(Observation(x=np.zeros(4), lam=1.0))
     assert delta == 0.2 and info["alpha"] == 0.5

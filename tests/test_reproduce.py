@@ -9,7 +9,7 @@ from cosim.reproduce import ReproduceOptions, reproduce
 
 @pytest.mark.slow
 def test_reduced_reproduce_writes_report_and_resumes(tmp_path, sac_weights_dir):
-    opts = ReproduceOptions(seeds=(0, 1), lambdas=(1.0, 12.0), case_c_repeats=2, workers=2,
+    opts = ReproduceOptions(seeds=(0, 1), lams=(1.0, 12.0), case_c_repeats=2, workers=2,
                             weights_dir=sac_weights_dir)
     res = reproduce(tmp_path, opts)
     t2 = res["table2"]

@@ -66,28 +66,28 @@ def test_no_stale_or_broken_information_is_nominal():
        m=st.one_of(st.none(), mu), a=age, c=conf, surface=surfaces, mu_t=mu)
 def test_lambda_is_bounded_and_rate_limited(kind, xs, m, a, c, surface, mu_t):
     cfg = SchedulerConfig(kind=kind)
-    sched = build_scheduler(cfg, MODEL, DT)
+    sched = build_scheduler(cfg, MODEL)
     friction = None if m is None else FrictionAhead(m, a, c)
     prev = None
     for k, x in enumerate(xs):
         lam = sched.update(inputs(x, friction, WeatherNow(surface, a), mu_t, t=k * DT))
-        assert cfg.lambda_min - 1e-12 <= lam <= cfg.lambda_nom + 1e-12 or kind == "fixed"
-        assert lam <= cfg.lambda_nom + 1e-12
+        assert cfg.lam_min - 1e-12 <= lam <= cfg.lam_nom + 1e-12 or kind == "fixed"
+        assert lam <= cfg.lam_nom + 1e-12
         if prev is not None:
-            span = cfg.lambda_nom - cfg.lambda_min
+            span = cfg.lam_nom - cfg.lam_min
             assert -span * DT / cfg.down_time_s - 1e-9 <= lam - prev <= span * DT / cfg.recovery_time_s + 1e-9
         prev = lam
 
 
 @given(xs=st.lists(state, min_size=1, max_size=10))
 def test_without_information_v2x_scheduler_is_nominal(xs):
-    sched = build_scheduler(SchedulerConfig(kind="v2x"), MODEL, DT)
+    sched = build_scheduler(SchedulerConfig(kind="v2x"), MODEL)
     assert all(sched.update(inputs(x)) == 12.0 for x in xs)
 
 
 def test_more_danger_never_gives_more_authority():
     cfg = SchedulerConfig(kind="all")
-    calm, worried = build_scheduler(cfg, MODEL, DT), build_scheduler(cfg, MODEL, DT)
+    calm, worried = build_scheduler(cfg, MODEL), build_scheduler(cfg, MODEL)
     for k in range(40):
         x = (0.1, 0.01, 0, 0)
         a = calm.update(inputs(x, FrictionAhead(0.9, 0.1, 0.9), t=k * DT))
@@ -97,7 +97,7 @@ def test_more_danger_never_gives_more_authority():
 
 def test_recovers_to_nominal_within_the_configured_time_after_information_stops():
     cfg = SchedulerConfig(kind="v2x", recovery_time_s=2.0)
-    sched = build_scheduler(cfg, MODEL, DT)
+    sched = build_scheduler(cfg, MODEL)
     for k in range(20):
         assert sched.update(inputs(friction=FrictionAhead(0.1, 0.0, 1.0), t=k * DT)) == pytest.approx(0.1)
     lam = [sched.update(inputs(t=(20 + k) * DT)) for k in range(60)]

@@ -30,10 +30,11 @@ import time
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Self
 
 import msgspec
 import zenoh
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from v2x.errors import BusTimeoutError, V2XError
 from v2x.inbox import Inbox
@@ -50,12 +51,11 @@ from v2x.lockstep import (
     StepStaging,
 )
 from v2x.messages import MessageKind
+from v2x.params import Params
 
 
-class BusConfig(BaseModel):
+class BusConfig(Params):
     """Bus parameters shared by both sides of a run."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
 
     run_id: str = Field("run", pattern=SOURCE_PATTERN, description="<run> chunk of every key expression")
     max_per_source_per_step: int = Field(64, ge=1, description="frames one source may publish per step")
@@ -225,6 +225,12 @@ class BusPublisher:
             self._marker.undeclare()
         if self._acks is not None:
             self._acks.close()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 def _matching(publisher: zenoh.Publisher) -> bool:
@@ -397,3 +403,9 @@ class BusSubscriber:
             self._stranger_sub.undeclare()
         if self._ack is not None:
             self._ack.undeclare()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -37,20 +37,19 @@ from statistics import NormalDist
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from v2x.errors import V2XError
+from v2x.params import Params
 
 
-class OutageWindow(BaseModel):
+class OutageWindow(Params):
     """No delivery for sends in ``[t_start_s, t_end_s)``; optionally only inside a circular region.
 
     A regional outage applies when the receiver position given to :meth:`LinkChannel.decide` lies
     within ``radius_m`` of ``center_xy_m``; if no receiver position is given it is treated as global
     (conservative: a tunnel you cannot locate is assumed to cover you).
     """
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
 
     t_start_s: float = Field(ge=0.0)
     t_end_s: float = Field(ge=0.0)
@@ -75,10 +74,8 @@ class OutageWindow(BaseModel):
         return math.hypot(rx_xy_m[0] - cx, rx_xy_m[1] - cy) <= self.radius_m
 
 
-class ChannelConfig(BaseModel):
+class ChannelConfig(Params):
     """Parameters of one link type (see the module docstring for the equations and sources)."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
 
     d50_m: float = Field(400.0, gt=0.0, description="distance at which PDR = pdr_max / 2")
     width_m: float = Field(60.0, gt=0.0, description="logistic width; PDR falls 0.88->0.12 of pdr_max over 4 widths")

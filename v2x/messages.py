@@ -141,17 +141,32 @@ class PrecipitationType(enum.IntEnum):
 
 
 class SurfaceState(enum.IntEnum):
-    """Road surface state (loosely after road weather information systems)."""
+    """The project's one vocabulary of road surface states, in order of increasing slipperiness.
+
+    The weather timeline (``cosim.weather``), the broadcasts and the scheduler's weather
+    signal all speak it: in scenario files and to the scheduler a state is its lower-case
+    name (:attr:`label`), on the wire its number (loosely after road weather information
+    systems, whose numbering it keeps).
+    """
 
     DRY = 0
     DAMP = 1
     WET = 2
-    STANDING_WATER = 3
-    SLUSH = 4
+    FLOODED = 3
     SNOW = 5
-    FROST = 6
     ICE = 7
-    BLACK_ICE = 8
+
+    @property
+    def label(self) -> str:
+        """The state's name in scenario files, traces and the scheduler's gain table: ``"wet"``."""
+        return self.name.lower()
+
+    @classmethod
+    def from_label(cls, label: str) -> SurfaceState:
+        try:
+            return cls[label.upper()]
+        except KeyError:
+            raise ValueError(f"expected a surface state {[s.label for s in cls]}, got {label!r}") from None
 
 
 class Position(msgspec.Struct, array_like=True, frozen=True, forbid_unknown_fields=True):

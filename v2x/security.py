@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 from nacl.exceptions import BadSignatureError
 from nacl.signing import SigningKey, VerifyKey
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from v2x.errors import MessageDecodeError, V2XError
 from v2x.messages import (
@@ -34,6 +34,7 @@ from v2x.messages import (
     encode,
     signing_bytes,
 )
+from v2x.params import Params
 
 
 def signing_key_from_seed(seed: str) -> SigningKey:
@@ -165,10 +166,8 @@ class RejectReason(enum.StrEnum):
 ACCEPTED = "accepted"
 
 
-class VerifierConfig(BaseModel):
+class VerifierConfig(Params):
     """Receiver policy (plausibility, freshness, replay window)."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
 
     mu_min: float = Field(0.0, ge=0.0, description="lowest plausible friction coefficient")
     mu_max: float = Field(1.2, gt=0.0, description="highest plausible friction coefficient")

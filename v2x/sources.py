@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from v2x.channel import link_generator
 from v2x.lockstep import SOURCE_PATTERN
@@ -37,6 +37,7 @@ from v2x.messages import (
     WeatherBroadcast,
     confidence_from_sigma,
 )
+from v2x.params import Params
 
 
 @dataclass(frozen=True)
@@ -89,10 +90,8 @@ class RateSchedule:
         return n
 
 
-class WatchedLane(BaseModel):
+class WatchedLane(Params):
     """A lane section an RSU observes: where the section starts and how long it is."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
 
     lane_id: str = Field(min_length=1, max_length=128)
     x_m: float
@@ -100,10 +99,8 @@ class WatchedLane(BaseModel):
     length_m: float = Field(100.0, ge=0.0, description="stretch covered downstream of (x_m, y_m)")
 
 
-class RoadsideUnitConfig(BaseModel):
+class RoadsideUnitConfig(Params):
     """A roadside unit that measures lane friction and broadcasts DENM-like warnings."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
 
     name: str = Field(pattern=SOURCE_PATTERN)
     station_id: int = Field(ge=0, le=2**32 - 1)
@@ -128,10 +125,7 @@ class RoadsideUnitConfig(BaseModel):
 
 _ADHESION_BY_SURFACE = MappingProxyType({
     SurfaceState.SNOW: AdhesionSubCause.SNOW_ON_ROAD,
-    SurfaceState.SLUSH: AdhesionSubCause.SNOW_ON_ROAD,
-    SurfaceState.FROST: AdhesionSubCause.HEAVY_FROST,
     SurfaceState.ICE: AdhesionSubCause.ICE_ON_ROAD,
-    SurfaceState.BLACK_ICE: AdhesionSubCause.BLACK_ICE,
 })
 
 
@@ -212,10 +206,8 @@ class VehicleObservation:
     s_m: float | None = None
 
 
-class VehicleReporterConfig(BaseModel):
+class VehicleReporterConfig(Params):
     """Friction reports from equipped vehicles at a CAM-like rate (EN 302 637-2: 1-10 Hz)."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
 
     name: str = Field("vehicles", pattern=SOURCE_PATTERN)
     rate_hz: float = Field(10.0, gt=0.0, le=1000.0)
@@ -288,10 +280,8 @@ class WeatherState:
     water_film_mm: float = 0.0
 
 
-class WeatherServiceConfig(BaseModel):
+class WeatherServiceConfig(Params):
     """A weather service broadcasting periodically and whenever the state changes."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
 
     name: str = Field("weather", pattern=SOURCE_PATTERN)
     station_id: int = Field(9000, ge=0, le=2**32 - 1)

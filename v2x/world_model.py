@@ -19,7 +19,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from v2x.messages import (
     FrictionReport,
@@ -28,13 +28,12 @@ from v2x.messages import (
     confidence_from_sigma,
     sigma_from_confidence,
 )
+from v2x.params import Params
 from v2x.security import VerifiedMessage
 
 
-class WorldModelConfig(BaseModel):
+class WorldModelConfig(Params):
     """Binning and freshness of the world model."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
 
     bin_size_m: float = Field(10.0, gt=0.0, description="length of one friction bin along the route")
     friction_report_max_age_s: float = Field(5.0, gt=0.0, description="how long a vehicle report counts")

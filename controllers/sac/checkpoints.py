@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from controllers.files import atomic_write
+
 WEIGHTS_DIR = Path(__file__).with_name("weights")
 LAYER_KEYS = ("w0", "b0", "w1", "b1", "w2", "b2")
 
@@ -42,10 +44,8 @@ def actor_arrays(model: Any) -> dict[str, np.ndarray]:
 
 
 def save_actor(model: Any, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **actor_arrays(model))
-    tmp.replace(path)
+    arrays = actor_arrays(model)
+    atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays))
 
 
 def load_actor_arrays(path: Path) -> dict[str, np.ndarray]:
@@ -61,7 +61,4 @@ def load_actor_arrays(path: Path) -> dict[str, np.ndarray]:
 
 
 def write_json(path: Path, payload: dict[str, Any]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(payload, indent=2, sort_keys=True) + "\n")
-    tmp.replace(path)
+    atomic_write(path, json.dumps(payload, indent=2, sort_keys=True) + "\n")

@@ -23,6 +23,10 @@ class SacController:
     def reset(self) -> None:
         pass
 
+    @property
+    def counters(self) -> dict[str, int]:
+        return {}  # no fallbacks: the command is a closed form
+
     def act(self, obs: Observation) -> tuple[float, Info]:
         kappa = float(obs.kappa_preview[0])
         if kappa == 0.0:

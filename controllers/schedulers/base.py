@@ -1,6 +1,6 @@
 """The scheduler interface: plain typed inputs in, lambda out (no Zenoh, no SUMO).
 
-lambda_k = clip(lambda_nom * min_i g_i(signal_i), lambda_min, lambda_nom), then
+lambda_k = clip(lam_nom * min_i g_i(signal_i), lam_min, lam_nom), then
 rate-limited (DESIGN.md). Every g_i is monotone and <= 1: information can only
 move authority toward the MPC; no, stale or rejected information gives g = 1.
 """
@@ -26,7 +26,7 @@ class FrictionAhead:
 class WeatherNow:
     """The latest weather broadcast the ego accepted."""
 
-    surface: str  # dry, damp, wet, flooded, snow, ice
+    surface: str  # a surface state's label (the engine passes v2x.messages.SurfaceState.label)
     age_s: float
 
 
@@ -45,24 +45,33 @@ class Scheduler(Protocol):
     name: str
     last_gains: dict[str, float]  # each signal's gain at the last update, for the trace
 
+    @property
+    def counters(self) -> dict[str, int]:
+        """Per-episode count of every fallback (a broken signal read as nominal), zeroed by reset()."""
+        ...
+
     def reset(self) -> None: ...
 
     def update(self, inputs: SchedulerInputs) -> float: ...
 
 
 class FixedScheduler:
-    """The degenerate schedule of the paper: lambda = lambda_nom at every step."""
+    """The degenerate schedule of the paper: lambda = lam_nom at every step."""
 
     name = "fixed"
 
-    def __init__(self, lambda_nom: float) -> None:
-        if lambda_nom < 0:
-            raise ValueError(f"lambda_nom must be >= 0, got {lambda_nom}")
-        self.lambda_nom = lambda_nom
+    def __init__(self, lam_nom: float) -> None:
+        if lam_nom < 0:
+            raise ValueError(f"lam_nom must be >= 0, got {lam_nom}")
+        self.lam_nom = lam_nom
         self.last_gains: dict[str, float] = {}
+
+    @property
+    def counters(self) -> dict[str, int]:
+        return {}  # nothing to fall back from
 
     def reset(self) -> None:
         pass
 
     def update(self, inputs: SchedulerInputs) -> float:
-        return self.lambda_nom
+        return self.lam_nom

@@ -39,6 +39,7 @@ class StateSignal(Params):
         return ramp_down(ratio, self.ratio_full, self.ratio_zero)
 
 
+# keyed by surface label; the scenario schema checks every key against the one vocabulary
 SURFACE_GAIN = {"dry": 1.0, "damp": 1.0, "wet": 0.5, "flooded": 0.1, "snow": 0.1, "ice": 0.0}
 
 

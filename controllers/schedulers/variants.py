@@ -1,16 +1,21 @@
 """The scheduler variants of the ablation, their configuration, and one factory.
 
-fixed: lambda_nom always (the paper). state: the SAC training box. v2x: friction
+fixed: lam_nom always (the paper). state: the SAC training box. v2x: friction
 ahead and weather over V2X. residual: the Kalman NIS monitor. all: the three
 together. oracle: the state signal and the true friction under the ego with full
 confidence (an upper bound for what V2X can tell).
+
+Two plain mappings are the extension points: ``SIGNALS`` (signal name -> how to build
+its gain from the configuration and the nominal model) and ``VARIANTS`` (variant name
+-> the signals it combines). A new signal is one entry in each.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
-from pydantic import Field, field_validator
+from pydantic import field_validator
 
 from controllers.schedulers.base import FixedScheduler, Scheduler, SchedulerInputs
 from controllers.schedulers.residual import KalmanResidual, ResidualSignal
@@ -18,21 +23,11 @@ from controllers.schedulers.scheduled import GainScheduler, Shaping
 from controllers.schedulers.signals import FrictionSignal, StateSignal
 from controllers.vehicle import DiscreteModel
 
-VARIANTS: dict[str, tuple[str, ...]] = {
-    "fixed": (),
-    "state": ("state",),
-    "v2x": ("v2x",),
-    "residual": ("residual",),
-    "all": ("state", "v2x", "residual"),
-    "oracle": ("state", "oracle"),
-}
-
 
 class SchedulerConfig(Shaping):
     """`kind` picks the variant; every parameter of every signal lives here (and so in the scenario)."""
 
     kind: str = "fixed"
-    preview_m: float = Field(150.0, gt=0)  # how far ahead V2X friction counts
     state: StateSignal = StateSignal()
     friction: FrictionSignal = FrictionSignal()
     residual: ResidualSignal = ResidualSignal()
@@ -45,21 +40,52 @@ class SchedulerConfig(Shaping):
         return kind
 
 
-def build_scheduler(config: SchedulerConfig, model: DiscreteModel, dt_s: float) -> Scheduler:
-    """The scheduler of `config.kind`; `model` is the controllers' nominal model (for the residual)."""
-    if config.kind == "fixed":
-        return FixedScheduler(config.lambda_nom)
-    gains: dict[str, Callable[[SchedulerInputs], float]] = {}
-    hooks: list[Callable[[], None]] = []
-    for signal in VARIANTS[config.kind]:
-        if signal == "state":
-            gains["state"] = lambda i: config.state.gain(float(i.x[0]), float(i.x[1]))
-        elif signal == "v2x":
-            gains["v2x"] = lambda i: config.friction.gain(i.friction_ahead, i.weather)
-        elif signal == "oracle":
-            gains["oracle"] = lambda i: config.friction.oracle_gain(i.mu_true)
-        elif signal == "residual":
-            monitor = KalmanResidual(model, config.residual)
-            gains["residual"] = lambda i, m=monitor: m.gain(m.update(i.x, i.delta_prev_rad, i.kappa_prev))
-            hooks.append(monitor.reset)
-    return GainScheduler(config.kind, config, dt_s, gains, hooks)
+@dataclass(frozen=True)
+class Signal:
+    """One authority gain g(inputs) in [0, 1], and what to clear when an episode starts."""
+
+    gain: Callable[[SchedulerInputs], float]
+    reset: Callable[[], None] | None = None
+
+
+def _state(config: SchedulerConfig, model: DiscreteModel) -> Signal:
+    return Signal(lambda i: config.state.gain(float(i.x[0]), float(i.x[1])))
+
+
+def _v2x(config: SchedulerConfig, model: DiscreteModel) -> Signal:
+    return Signal(lambda i: config.friction.gain(i.friction_ahead, i.weather))
+
+
+def _oracle(config: SchedulerConfig, model: DiscreteModel) -> Signal:
+    return Signal(lambda i: config.friction.oracle_gain(i.mu_true))
+
+
+def _residual(config: SchedulerConfig, model: DiscreteModel) -> Signal:
+    monitor = KalmanResidual(model, config.residual)
+    return Signal(lambda i: monitor.gain(monitor.update(i.x, i.delta_prev_rad, i.kappa_prev)), monitor.reset)
+
+
+SIGNALS: dict[str, Callable[[SchedulerConfig, DiscreteModel], Signal]] = {
+    "state": _state,
+    "v2x": _v2x,
+    "oracle": _oracle,
+    "residual": _residual,
+}
+
+VARIANTS: dict[str, tuple[str, ...]] = {
+    "fixed": (),
+    "state": ("state",),
+    "v2x": ("v2x",),
+    "residual": ("residual",),
+    "all": ("state", "v2x", "residual"),
+    "oracle": ("state", "oracle"),
+}
+
+
+def build_scheduler(config: SchedulerConfig, model: DiscreteModel) -> Scheduler:
+    """The scheduler of `config.kind`; `model` is the controllers' nominal model (its residual, its time step)."""
+    if not VARIANTS[config.kind]:
+        return FixedScheduler(config.lam_nom)
+    signals = {name: SIGNALS[name](config, model) for name in VARIANTS[config.kind]}
+    return GainScheduler(config.kind, config, model.dt_s, {name: s.gain for name, s in signals.items()},
+                         [s.reset for s in signals.values() if s.reset is not None])

@@ -25,6 +25,7 @@ import numpy as np
 import traci
 from traci import constants as tc
 
+from controllers.vehicle import VehicleParams
 from cosim.errors import CosimError
 from cosim.sumo.config import SumoRoadConfig
 from cosim.sumo.geometry import RouteGeometry, geometry_from_sumo
@@ -55,18 +56,23 @@ class SumoBridge:
         Step length (s); SUMO runs with ``--step-length dt_s``.
     seed : int
         SUMO's ``--seed`` and the seed of the draw that decides which vehicles share their friction readings.
+    speed_mps : float
+        The ego's speed (m/s): the scenario's ``vehicle.vx_mps``, the one source the plant and the
+        controllers' models are built for too.
     root : Path, optional
         Base for relative paths in ``config`` (default: the repository root).
 
     Use as a context manager (``with SumoBridge(...) as bridge``: starts, then closes), or call ``start`` / ``close``.
     """
 
-    def __init__(self, config: SumoRoadConfig, dt_s: float, seed: int, *, root: Path | None = None) -> None:
+    def __init__(self, config: SumoRoadConfig, dt_s: float, seed: int, *, speed_mps: float = VehicleParams.vx_mps,
+                 root: Path | None = None) -> None:
         if not (math.isfinite(dt_s) and dt_s > 0.0):
             raise CosimError(f"dt_s: expected a positive step length in seconds, got {dt_s}")
         if int(seed) != seed or seed < 0:
             raise CosimError(f"seed: expected a non-negative integer, got {seed}")
         self._config = config
+        self._speed_mps = float(speed_mps)
         self._dt_s = float(dt_s)
         self._seed = int(seed)
         self._root = root
@@ -199,7 +205,7 @@ class SumoBridge:
         if not (math.isfinite(e_y_m) and math.isfinite(e_psi_rad)):
             raise CosimError(f"set_lateral: expected finite e_y_m, e_psi_rad, got {e_y_m}, {e_psi_rad}")
         route = self.route
-        s = self.last.s_m + self._config.ego_speed_mps * self._dt_s
+        s = self.last.s_m + self._speed_mps * self._dt_s
         if s >= route.length_m:  # the next step would take the ego past the end of its route
             self._beyond_end = True
             return
@@ -287,10 +293,10 @@ class SumoBridge:
             )
         types = api.vehicletype.getIDList()
         self._add_on_route(api, EGO_ID, s0, edges, "ego" if "ego" in types else "DEFAULT_VEHTYPE",
-                           repr(cfg.ego_speed_mps))
+                           repr(self._speed_mps))
         api.vehicle.setSpeedMode(EGO_ID, 0)
         api.vehicle.setLaneChangeMode(EGO_ID, 0)
-        api.vehicle.setSpeed(EGO_ID, cfg.ego_speed_mps)
+        api.vehicle.setSpeed(EGO_ID, self._speed_mps)
         ahead = []
         if cfg.traffic.enabled:
             bg = "bg_car" if "bg_car" in types else next(
@@ -315,7 +321,7 @@ class SumoBridge:
     def _s_of(self, lane_id: str, lane_pos_m: float, x_m: float, y_m: float) -> float:
         s = self.route.s_of(lane_id, lane_pos_m)
         if s is None:  # off the lanes (|e_y| beyond the lane) or on another edge: project near the last s
-            hint = self._last.s_m + self._config.ego_speed_mps * self._dt_s if self._last else None
+            hint = self._last.s_m + self._speed_mps * self._dt_s if self._last else None
             s, _ = self.route.project(x_m, y_m, s_hint_m=hint)
         return s
 
@@ -324,7 +330,7 @@ class SumoBridge:
         return CosimError(
             f"ego left the network at t={t_s:.2f} s after s={last_s:.1f} m: route {self._config.route_id!r} "
             f"of {self._net_name()} is {self.route.length_m:.1f} m long (start_offset_m + "
-            f"ego_speed_mps × duration must stay within it)"
+            f"vehicle.vx_mps × duration must stay within it)"
         )
 
     def _sample(self, api: ModuleType, t_s: float, placed_s: float | None = None) -> EgoSample:

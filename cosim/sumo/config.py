@@ -3,17 +3,18 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
+from typing import ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
+from controllers.params import Params
 from cosim.errors import CosimError
 from cosim.weather import WeatherTimeline
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
-class TrafficConfig(BaseModel):
+class TrafficConfig(Params):
     """Background traffic on the ego's route.
 
     Vehicles come from two sources: ``vehicles_ahead`` vehicles placed ahead of
@@ -23,8 +24,6 @@ class TrafficConfig(BaseModel):
     the ego starts lets the flows fill the road. All background vehicles drive
     faster than the ego (≥ 16.7 m/s), so the ego (speed mode 0) never runs into one.
     """
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     enabled: bool = True
     flows: bool = True
@@ -38,16 +37,14 @@ class TrafficConfig(BaseModel):
     friction_noise_std: float = Field(0.1, ge=0.0, description="std of SUMO's friction device reading")
 
 
-class SumoRoadConfig(BaseModel):
-    """A road taken from a SUMO net; the ego drives ``route_id`` at ``ego_speed_mps``."""
+class SumoRoadConfig(Params):
+    """A road taken from a SUMO net; the ego drives ``route_id`` at the scenario's ``vehicle.vx_mps``."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
+    has_route: ClassVar[bool] = True  # a route geometry: V2X sources live along it, split mode can serve it
     kind: Literal["sumo"] = "sumo"
     net: Path = Field(description="*.net.xml, relative to the repository root or absolute")
     routes: Path | None = Field(None, description="route file (vTypes + routes); None = <net stem>.rou.xml beside it")
     route_id: str = "ego_route"
-    ego_speed_mps: float = Field(15.0, gt=0.0, le=70.0)
     start_offset_m: float = Field(0.0, ge=0.0, description="ego start along its route (m)")
     gui: bool = False
     traffic: TrafficConfig = TrafficConfig()

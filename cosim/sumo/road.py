@@ -3,36 +3,57 @@
 advance(k) steps SUMO (k = 0 is the sample `start()` returns at t = 0), preview
 reads the route's curvature at the ego's next positions, write_back puts the
 ego's lateral offset and heading error into SUMO (moveToXY).
+
+Step listeners (as TraCI's ``addStepListener``): whatever must happen with each new
+SUMO sample (the world side of V2X) registers ``listener(k, sample) -> columns`` and is
+called by `advance` with the bridge's sample; the columns it returns join the road
+sample's trace columns, and a column two sources both write is an error.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
+
 import numpy as np
 
-from cosim.road import RoadSample
+from cosim.errors import CosimError
+from cosim.road import RoadLifetime, RoadSample
 from cosim.sumo.config import SumoRoadConfig
+from cosim.sumo.samples import EgoSample
+
+StepListener = Callable[[int, EgoSample], Mapping[str, float]]
 
 
-class SumoRoad:
-    """One episode of SUMO in the loop; `last` is the bridge's latest ego sample (traffic included)."""
+class SumoRoad(RoadLifetime):
+    """One episode of SUMO in the loop, the ego at ``speed_mps``."""
 
-    def __init__(self, config: SumoRoadConfig, dt_s: float, seed: int) -> None:
+    def __init__(self, config: SumoRoadConfig, speed_mps: float, dt_s: float, seed: int) -> None:
         from cosim.sumo.bridge import SumoBridge
 
-        self.config, self.dt_s = config, dt_s
-        self.bridge = SumoBridge(config, dt_s, seed)
-        self._ds_m = config.ego_speed_mps * dt_s
-        self.last = None
+        self.bridge = SumoBridge(config, dt_s, seed, speed_mps=speed_mps)
+        self._ds_m = speed_mps * dt_s
+        self._listeners: list[StepListener] = []
+        self._last: EgoSample | None = None
+
+    def add_step_listener(self, listener: StepListener) -> None:
+        """Call ``listener(k, sample)`` at every advance, after SUMO's step; its columns join the sample's."""
+        self._listeners.append(listener)
 
     def start(self) -> None:
-        self.last = self.bridge.start()
+        self._last = self.bridge.start()
 
     def advance(self, k: int) -> RoadSample:
-        sample = self.last if k == 0 else self.bridge.step()
-        self.last = sample
+        sample = self._last if k == 0 else self.bridge.step()
+        self._last = sample
+        extra = {"x": sample.x_m, "y": sample.y_m, "vehicles_ahead": len(sample.traffic)}
+        for listener in self._listeners:
+            columns = listener(k, sample)
+            if extra.keys() & columns.keys():
+                raise CosimError(f"trace columns {sorted(extra.keys() & columns.keys())} written twice "
+                                 f"(road and step listener {listener!r})")
+            extra.update(columns)
         return RoadSample(t_s=sample.t_s, s_m=sample.s_m, kappa=float(sample.road_kappa_per_m),
-                          mu_true=float(sample.friction),
-                          extra={"x": sample.x_m, "y": sample.y_m, "vehicles_ahead": len(sample.traffic)})
+                          mu_true=float(sample.friction), extra=extra)
 
     def preview(self, s_m: float, n: int) -> np.ndarray:
         return self.bridge.route.preview(s_m, n, self._ds_m)
@@ -46,8 +67,12 @@ class SumoRoad:
     def route_geometry(self):
         return self.bridge.route
 
+    def lane_frictions(self) -> Mapping[str, float]:
+        """Live read-only view of every route lane's friction (what the roadside units measure)."""
+        return self.bridge.lane_frictions()
+
     def route_xy(self) -> np.ndarray | None:
         try:
             return np.asarray(self.bridge.route.points_m)
-        except Exception:  # the bridge never started: no route to draw
+        except CosimError:  # the bridge never started: no route to draw
             return None

@@ -8,4 +8,4 @@ initial_state: {e_y: 0.2, e_psi: 0.05, v_y: 0.0, r: 0.0}
 road: {kind: straight, mu: 1.0}
 controller:
   kind: mpc
-scheduler: {kind: fixed, lambda_nom: 12.0}
+scheduler: {kind: fixed, lam_nom: 12.0}

@@ -14,10 +14,11 @@ from cosim.weather import (
     nominal_friction,
     rain_surface,
 )
+from v2x.messages import SurfaceState
 
 
 def test_nominal_table_is_ordered_and_in_cited_ranges():
-    order = ["dry", "damp", "wet", "flooded", "snow", "ice"]
+    order = list(SurfaceState)  # the vocabulary is ordered by slipperiness
     mus = [nominal_friction(s) for s in order]
     assert mus == sorted(mus, reverse=True)
     assert mus[0] == 1.0 and 0.5 <= mus[2] <= 0.7 and 0.3 <= mus[3] <= 0.4
@@ -25,19 +26,19 @@ def test_nominal_table_is_ordered_and_in_cited_ranges():
 
 
 def test_rain_intensity_classes():
-    assert rain_surface(0.2)[0] == "damp"
-    assert rain_surface(0.5) == ("wet", pytest.approx(0.70))
-    assert rain_surface(5.0)[0] == "wet" and 0.5 < rain_surface(5.0)[1] < 0.7
-    assert rain_surface(7.6) == ("flooded", pytest.approx(0.40))
-    assert rain_surface(100.0) == ("flooded", pytest.approx(0.30))
+    assert rain_surface(0.2)[0] == SurfaceState.DAMP
+    assert rain_surface(0.5) == (SurfaceState.WET, pytest.approx(0.70))
+    assert rain_surface(5.0)[0] == SurfaceState.WET and 0.5 < rain_surface(5.0)[1] < 0.7
+    assert rain_surface(7.6) == (SurfaceState.FLOODED, pytest.approx(0.40))
+    assert rain_surface(100.0) == (SurfaceState.FLOODED, pytest.approx(0.30))
 
 
 def test_smooth_transition_and_state_switch_half_way():
     tl = WeatherTimeline(events=(RainEvent(t_s=10.0, intensity_mm_h=7.0, transition_s=4.0),))
     target = rain_surface(7.0)[1]
-    assert tl.friction_at(9.99, "e") == 1.0 and tl.surface_at(9.99, "e") == "dry"
+    assert tl.friction_at(9.99, "e") == 1.0 and tl.surface_at(9.99, "e") == SurfaceState.DRY
     assert tl.friction_at(12.0, "e") == pytest.approx(0.5 * (1.0 + target))
-    assert tl.surface_at(11.9, "e") == "dry" and tl.surface_at(12.0, "e") == "wet"
+    assert tl.surface_at(11.9, "e") == SurfaceState.DRY and tl.surface_at(12.0, "e") == SurfaceState.WET
     assert tl.friction_at(14.0, "e") == pytest.approx(target) and tl.friction_at(1e6, "e") == pytest.approx(target)
     mus = [tl.friction_at(10.0 + 0.01 * k, "e") for k in range(401)]
     assert all(a >= b for a, b in zip(mus, mus[1:], strict=False))  # monotone ramp
@@ -47,7 +48,7 @@ def test_later_event_starts_from_the_current_value():
     tl = WeatherTimeline(transition_s=10.0, events=(
         FreezingEvent(t_s=0.0), DryingEvent(t_s=5.0, transition_s=0.0)))
     assert tl.friction_at(4.99, "e") < 1.0
-    assert tl.friction_at(5.0, "e") == 1.0 and tl.surface_at(5.0, "e") == "dry"
+    assert tl.friction_at(5.0, "e") == 1.0 and tl.surface_at(5.0, "e") == SurfaceState.DRY
 
 
 def test_scopes_by_edge_and_s_range():
@@ -55,9 +56,9 @@ def test_scopes_by_edge_and_s_range():
         SurfaceEvent(t_s=0.0, state="ice", edges=("curve",), transition_s=0.0),
         SurfaceEvent(t_s=0.0, state="snow", s_range_m=(1000.0, 1200.0), transition_s=0.0),
     ))
-    assert tl.friction_at(1.0, "curve") == nominal_friction("ice")
+    assert tl.friction_at(1.0, "curve") == nominal_friction(SurfaceState.ICE)
     assert tl.friction_at(1.0, "approach", (0.0, 280.0)) == 1.0
-    assert tl.friction_at(1.0, "exit", (534.0, 1734.0)) == nominal_friction("snow")
+    assert tl.friction_at(1.0, "exit", (534.0, 1734.0)) == nominal_friction(SurfaceState.SNOW)
     assert tl.friction_at(1.0, "exit") == 1.0  # without its route span an s-range event cannot apply
     assert tl.edges_named() == {"curve"}
 
@@ -80,7 +81,7 @@ def test_validation():
     with pytest.raises(ValidationError):
         WeatherTimeline(friction_table={"ice": 0.0})
     tl = WeatherTimeline.model_validate({"events": [{"kind": "snow", "t_s": 2.0, "edges": ["a"]}]})
-    assert tl.surface_at(100.0, "a") == "snow"
+    assert tl.surface_at(100.0, "a") == SurfaceState.SNOW
 
 
 class _FakeLanes:

@@ -136,13 +136,14 @@ def test_rejections_by_reason_are_in_metrics(tmp_path):
 
 
 def test_world_and_ego_that_disagree_on_v2x_fail_with_one_clear_error():
+    from cosim.world import RemoteWorld
     from v2x.sessions import open_session
 
     proc, endpoint = spawn_world(str(WET), [*SHORT, "v2x.enabled=false"])
     session = open_session(connect=[endpoint])
     try:
         sc = load_scenario(WET, SHORT)  # V2X on here
-        res = run_episode(sc, sc.episodes()[0], session)
+        res = run_episode(sc, sc.episodes()[0], RemoteWorld(session))
         assert res.error == "split: the world and ego processes disagree on v2x.enabled"
     finally:
         session.close()
