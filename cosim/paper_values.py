@@ -1,4 +1,4 @@
-"""The paper's published numbers (shared/reference/paper.tex), the reference column of `cosim reproduce`.
+"""The paper's published numbers (docs/paper.tex), the reference column of `cosim reproduce`.
 
 Values are (mean, std) where the paper gives a spread, else (value, None).
 """

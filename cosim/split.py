@@ -32,7 +32,8 @@ from cosim.errors import CosimError
 from cosim.road import RoadLifetime, RoadSample
 from cosim.roads import build_road
 from cosim.scenario import EpisodeSpec, Scenario
-from cosim.v2x_link import WorldSideV2X, source_kinds
+from cosim.v2x_link import WorldSideV2X
+from cosim.v2x_sources import source_kinds
 from v2x.bus import BusPublisher
 from v2x.errors import V2XError
 

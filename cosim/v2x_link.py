@@ -22,90 +22,20 @@ import numpy as np
 
 from controllers.schedulers.base import FrictionAhead, WeatherNow
 from cosim.errors import CosimError
-from cosim.v2x_config import RsuSpec, SpooferSpec, V2XConfig
+from cosim.v2x_config import V2XConfig
+from cosim.v2x_sources import SOURCES, SourceContext, declared_sources, key_seeds
 from cosim.weather import WeatherTimeline
 from v2x.bus import BusPublisher, BusSubscriber
 from v2x.channel import ChannelModel
 from v2x.errors import V2XError
-from v2x.messages import FrictionMethod, FrictionReport, MessageKind, Position, PrecipitationType, SurfaceState
+from v2x.messages import PrecipitationType, SurfaceState
 from v2x.pipeline import EgoSide, PublisherSide
 from v2x.security import Signer, TrustList, Verifier
 from v2x.sources import (
     Outgoing,
-    RateSchedule,
-    RoadsideUnit,
-    RoadsideUnitConfig,
-    VehicleObservation,
-    VehicleReporter,
-    WatchedLane,
-    WeatherService,
     WeatherState,
 )
 from v2x.world_model import WorldModel
-
-
-def key_seeds(config: V2XConfig) -> dict[str, str]:
-    """Source name -> key seed of every legitimate source: the ego's trust list."""
-    seeds = {r.name: r.key_seed or f"cosim-{r.name}" for r in config.rsus}
-    if config.vehicles is not None:
-        seeds[config.vehicles.name] = config.vehicles_key_seed
-    if config.weather_service is not None:
-        seeds[config.weather_service.name] = config.weather_key_seed
-    return seeds
-
-
-def source_kinds(config: V2XConfig) -> dict[str, MessageKind]:
-    kinds = {r.name: MessageKind.DENM for r in config.rsus}
-    if config.vehicles is not None:
-        kinds[config.vehicles.name] = MessageKind.FRICTION
-    if config.weather_service is not None:
-        kinds[config.weather_service.name] = MessageKind.WEATHER
-    kinds.update({s.name: MessageKind.FRICTION for s in config.spoofers})
-    return kinds
-
-
-class Spoofer:
-    """Claims a dry road on its stretch of route with a key no one trusts."""
-
-    def __init__(self, spec: SpooferSpec, route) -> None:
-        self.spec = spec
-        self._schedule = RateSchedule(spec.rate_hz)
-        s0, s1 = spec.s_range_m
-        self._points = [tuple(route.position_at(s)) for s in (s0, 0.5 * (s0 + s1), s1)]
-
-    def due(self, t_s: float) -> list[Outgoing]:
-        out = []
-        n = self._schedule.count_due(t_s)
-        if not self.spec.active_s[0] <= t_s < self.spec.active_s[1]:
-            return out
-        for i in range(n):
-            x, y = self._points[i % len(self._points)]
-            report = FrictionReport(station_id=self.spec.station_id, generation_time_s=float(t_s),
-                                    position=Position(float(x), float(y)), lane_id="spoofed", mu=self.spec.mu,
-                                    mu_sigma=0.01, method=FrictionMethod.DEVICE_FRICTION)
-            out.append(Outgoing(self.spec.name, MessageKind.FRICTION, report, (float(x), float(y))))
-        return out
-
-
-def rsu_config(spec: RsuSpec, route) -> RoadsideUnitConfig:
-    """Place an RSU by route position; watch the route lanes of the named edges."""
-    x, y = route.offset_point(spec.at_s_m, spec.lateral_m)
-    watched = []
-    for span in route.lanes:
-        if span.edge_id in spec.watches:
-            px, py = route.position_at(span.s0_m)
-            watched.append(WatchedLane(lane_id=span.lane_id, x_m=float(px), y_m=float(py),
-                                       length_m=float(span.s1_m - span.s0_m)))
-    missing = set(spec.watches) - {span.edge_id for span in route.lanes}
-    if missing:
-        raise CosimError(f"v2x.rsus.{spec.name}.watches: edges {sorted(missing)} are not on the ego's route")
-    try:
-        return RoadsideUnitConfig(name=spec.name, station_id=spec.station_id, x_m=float(x), y_m=float(y),
-                                  range_m=spec.range_m, rate_hz=spec.rate_hz, watched=tuple(watched),
-                                  mu_noise_sigma=spec.mu_noise_sigma, warn_below_mu=spec.warn_below_mu,
-                                  validity_duration_s=spec.validity_duration_s)
-    except ValueError as exc:
-        raise CosimError(f"v2x.rsus.{spec.name}: {exc}") from None
 
 
 class WorldSideV2X:
@@ -119,14 +49,11 @@ class WorldSideV2X:
                  seed: int, publisher: BusPublisher) -> None:
         self.config, self.weather, self._lane_mu = config, weather, lane_frictions
         self.route = route
-        self.rsus = [RoadsideUnit(rsu_config(spec, route), seed) for spec in config.rsus]
-        self.vehicles = VehicleReporter(config.vehicles, seed) if config.vehicles is not None else None
-        self.weather_service = WeatherService(config.weather_service) if config.weather_service is not None else None
-        self.spoofers = [Spoofer(s, route) for s in config.spoofers]
         self._profiles = [(span, self.weather.profile(span.edge_id, (span.s0_m, span.s1_m)))
                           for span in route.lanes if not span.internal]  # compiled once: read every step
-        signers = {name: Signer.from_seed(name, seed_text) for name, seed_text in key_seeds(config).items()}
-        signers.update({s.name: Signer.from_seed(s.name, s.key_seed) for s in config.spoofers})
+        context = SourceContext(route, lane_frictions, self.weather_state, seed)
+        self.sources = [source for kind in SOURCES.values() for source in kind.build(config, context)]
+        signers = {d.name: Signer.from_seed(d.name, d.key_seed) for d in declared_sources(config)}
         self.side = PublisherSide(signers, ChannelModel(config.channel, seed), publisher)
         self.last_counts: dict[str, int] = {}  # frames per source of the last step: its lockstep marker
 
@@ -145,16 +72,8 @@ class WorldSideV2X:
         """The road's step listener: this step's messages from the bridge's sample; their counts for the trace."""
         t = sample.t_s
         outgoing: list[Outgoing] = []
-        for rsu in self.rsus:
-            outgoing += rsu.due(t, self._lane_mu)
-        if self.vehicles is not None:
-            obs = [VehicleObservation(v.vehicle_id, v.x_m, v.y_m, v.lane_id, v.friction_reading, v.s_m)
-                   for v in sample.traffic if v.friction_reading is not None]
-            outgoing += self.vehicles.due(t, obs)
-        if self.weather_service is not None:
-            outgoing += self.weather_service.due(t, self.weather_state(t, sample.s_m))
-        for spoofer in self.spoofers:
-            outgoing += spoofer.due(t)
+        for source in self.sources:
+            outgoing += source(t, sample)
         try:
             report = self.side.step(k, t, outgoing, (sample.x_m, sample.y_m))
         except V2XError as exc:

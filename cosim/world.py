@@ -24,7 +24,8 @@ from cosim.road import Road
 from cosim.roads import build_road
 from cosim.scenario import EpisodeSpec, Scenario
 from cosim.split import RemoteRoad, split_bus_config
-from cosim.v2x_link import EgoV2X, WorldSideV2X, source_kinds
+from cosim.v2x_link import EgoV2X, WorldSideV2X
+from cosim.v2x_sources import source_kinds
 from v2x.bus import BusSubscriber
 from v2x.errors import V2XError
 from v2x.sessions import EmbeddedBus

@@ -1,7 +1,7 @@
 """The scheduler interface: plain typed inputs in, lambda out (no Zenoh, no SUMO).
 
 lambda_k = clip(lam_nom * min_i g_i(signal_i), lam_min, lam_nom), then
-rate-limited (DESIGN.md). Every g_i is monotone and <= 1: information can only
+rate-limited (docs/architecture.md, "The λ scheduler"). Every g_i is monotone and <= 1: information can only
 move authority toward the MPC; no, stale or rejected information gives g = 1.
 """
 

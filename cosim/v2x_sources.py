@@ -1,0 +1,160 @@
+"""V2X source kinds: what both processes know of each source from the scenario, and what it sends.
+
+`SOURCES` maps a source kind to two functions. `declare(config)` lists its sources (name,
+message kind, key seed, whether the ego trusts it) from the scenario alone, so the world
+process (signers, bus) and the ego process (trust list, bus) agree without talking.
+`build(config, context)` makes, on the world side, one callable per source that turns the
+step's SUMO sample into its outgoing messages. Adding a source kind is one v2x source class,
+its scenario section in `cosim.v2x_config`, and one entry here. Order matters (the channel
+model draws in it), so entries are only ever appended.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+from cosim.errors import CosimError
+from cosim.v2x_config import RsuSpec, SpooferSpec, V2XConfig
+from v2x.messages import FrictionMethod, FrictionReport, MessageKind, Position
+from v2x.sources import (
+    Outgoing,
+    RateSchedule,
+    RoadsideUnit,
+    RoadsideUnitConfig,
+    VehicleObservation,
+    VehicleReporter,
+    WatchedLane,
+    WeatherService,
+    WeatherState,
+)
+
+Source = Callable[[float, object], list[Outgoing]]  # (t_s, the bridge's EgoSample) -> messages due
+
+
+@dataclass(frozen=True)
+class Declared:
+    """A source as the scenario declares it: the same in both processes."""
+
+    name: str
+    kind: MessageKind
+    key_seed: str
+    trusted: bool = True
+
+
+@dataclass(frozen=True)
+class SourceContext:
+    """What world-side sources may observe: the route, the lanes' true friction, the weather, the seed."""
+
+    route: object
+    lane_frictions: Mapping[str, float]
+    weather_state: Callable[[float, float], WeatherState]  # (t_s, s_m) -> the weather ahead
+    seed: int
+
+
+@dataclass(frozen=True)
+class SourceKind:
+    declare: Callable[[V2XConfig], list[Declared]]
+    build: Callable[[V2XConfig, SourceContext], list[Source]]
+
+
+def declared_sources(config: V2XConfig) -> list[Declared]:
+    return [d for kind in SOURCES.values() for d in kind.declare(config)]
+
+
+def key_seeds(config: V2XConfig) -> dict[str, str]:
+    """Source name -> key seed of every legitimate source: the ego's trust list."""
+    return {d.name: d.key_seed for d in declared_sources(config) if d.trusted}
+
+
+def source_kinds(config: V2XConfig) -> dict[str, MessageKind]:
+    """Source name -> message kind of every source on the bus."""
+    return {d.name: d.kind for d in declared_sources(config)}
+
+
+class Spoofer:
+    """Claims a dry road on its stretch of route with a key no one trusts."""
+
+    def __init__(self, spec: SpooferSpec, route) -> None:
+        self.spec = spec
+        self._schedule = RateSchedule(spec.rate_hz)
+        s0, s1 = spec.s_range_m
+        self._points = [tuple(route.position_at(s)) for s in (s0, 0.5 * (s0 + s1), s1)]
+
+    def due(self, t_s: float) -> list[Outgoing]:
+        out = []
+        n = self._schedule.count_due(t_s)
+        if not self.spec.active_s[0] <= t_s < self.spec.active_s[1]:
+            return out
+        for i in range(n):
+            x, y = self._points[i % len(self._points)]
+            report = FrictionReport(station_id=self.spec.station_id, generation_time_s=float(t_s),
+                                    position=Position(float(x), float(y)), lane_id="spoofed", mu=self.spec.mu,
+                                    mu_sigma=0.01, method=FrictionMethod.DEVICE_FRICTION)
+            out.append(Outgoing(self.spec.name, MessageKind.FRICTION, report, (float(x), float(y))))
+        return out
+
+
+def rsu_config(spec: RsuSpec, route) -> RoadsideUnitConfig:
+    """Place an RSU by route position; watch the route lanes of the named edges."""
+    x, y = route.offset_point(spec.at_s_m, spec.lateral_m)
+    watched = []
+    for span in route.lanes:
+        if span.edge_id in spec.watches:
+            px, py = route.position_at(span.s0_m)
+            watched.append(WatchedLane(lane_id=span.lane_id, x_m=float(px), y_m=float(py),
+                                       length_m=float(span.s1_m - span.s0_m)))
+    missing = set(spec.watches) - {span.edge_id for span in route.lanes}
+    if missing:
+        raise CosimError(f"v2x.rsus.{spec.name}.watches: edges {sorted(missing)} are not on the ego's route")
+    try:
+        return RoadsideUnitConfig(name=spec.name, station_id=spec.station_id, x_m=float(x), y_m=float(y),
+                                  range_m=spec.range_m, rate_hz=spec.rate_hz, watched=tuple(watched),
+                                  mu_noise_sigma=spec.mu_noise_sigma, warn_below_mu=spec.warn_below_mu,
+                                  validity_duration_s=spec.validity_duration_s)
+    except ValueError as exc:
+        raise CosimError(f"v2x.rsus.{spec.name}: {exc}") from None
+
+
+def _rsus(config: V2XConfig, ctx: SourceContext) -> list[Source]:
+    units = [RoadsideUnit(rsu_config(spec, ctx.route), ctx.seed) for spec in config.rsus]
+    return [lambda t, sample, unit=unit: unit.due(t, ctx.lane_frictions) for unit in units]
+
+
+def _vehicles(config: V2XConfig, ctx: SourceContext) -> list[Source]:
+    if config.vehicles is None:
+        return []
+    reporter = VehicleReporter(config.vehicles, ctx.seed)
+
+    def due(t: float, sample) -> list[Outgoing]:
+        obs = [VehicleObservation(v.vehicle_id, v.x_m, v.y_m, v.lane_id, v.friction_reading, v.s_m)
+               for v in sample.traffic if v.friction_reading is not None]
+        return reporter.due(t, obs)
+
+    return [due]
+
+
+def _weather(config: V2XConfig, ctx: SourceContext) -> list[Source]:
+    if config.weather_service is None:
+        return []
+    service = WeatherService(config.weather_service)
+    return [lambda t, sample: service.due(t, ctx.weather_state(t, sample.s_m))]
+
+
+def _spoofers(config: V2XConfig, ctx: SourceContext) -> list[Source]:
+    return [lambda t, sample, s=Spoofer(spec, ctx.route): s.due(t) for spec in config.spoofers]
+
+
+SOURCES: dict[str, SourceKind] = {
+    "rsus": SourceKind(
+        lambda c: [Declared(r.name, MessageKind.DENM, r.key_seed or f"cosim-{r.name}") for r in c.rsus], _rsus),
+    "vehicles": SourceKind(
+        lambda c: [] if c.vehicles is None else [Declared(c.vehicles.name, MessageKind.FRICTION,
+                                                          c.vehicles_key_seed)], _vehicles),
+    "weather_service": SourceKind(
+        lambda c: [] if c.weather_service is None else [Declared(c.weather_service.name, MessageKind.WEATHER,
+                                                                 c.weather_key_seed)], _weather),
+    "spoofers": SourceKind(
+        lambda c: [Declared(s.name, MessageKind.FRICTION, s.key_seed, trusted=False) for s in c.spoofers],
+        _spoofers),
+}
