@@ -253,7 +253,7 @@ class MpcController:
         qp = self.qp = self._select_model(obs)
         if self.solver == "fast":
             u_star = qp.gain @ z
-            if np.all(np.abs(qp.constraint_gain @ z) <= qp.bound):
+            if (np.abs(qp.constraint_gain @ z) <= qp.bound).all():
                 return u_star, False
         if qp is not self._osqp_qp:
             self._osqp_qp = qp

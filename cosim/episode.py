@@ -30,6 +30,8 @@ from cosim.scenario import EpisodeSpec, Scenario, episode_rng
 from cosim.world import WorldFactory, embedded_world
 
 STATE_COLUMNS = ("e_y", "e_psi", "v_y", "r")
+OWN_COLUMNS = ("t", "s", *STATE_COLUMNS, "delta", "lambda", "kappa", "mu_true")  # the loop's own trace columns
+N_OWN_COLUMNS = len(OWN_COLUMNS)
 
 
 @dataclass
@@ -66,14 +68,11 @@ class TraceRecorder:
         return {key: col[: self.rows] for key, col in self.columns.items()}
 
 
-def join_columns(*parts: dict[str, Any]) -> dict[str, Any]:
-    """One trace row from the stages' columns, in order; a column two stages both write is an error."""
-    row = {key: value for part in parts for key, value in part.items()}
-    if len(row) != sum(map(len, parts)):
-        seen: set[str] = set()
-        clash = sorted({k for part in parts for k in part if k in seen or seen.add(k)})
-        raise CosimError(f"trace columns {clash} are written by two stages of the step")
-    return row
+def column_clash(*parts: dict[str, Any]) -> CosimError:
+    """The error for a trace row whose stages wrote one column twice (the loop merged them and lost one)."""
+    seen: set[str] = set()
+    clash = sorted({k for part in parts for k in part if k in seen or seen.add(k)})
+    return CosimError(f"trace columns {clash} are written by two stages of the step")
 
 
 def build_controller(scenario: Scenario):
@@ -118,11 +117,14 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, world: WorldFactory = emb
                     delta, info = controller.act(Observation(
                         x=x, delta_prev_rad=delta_prev, kappa_preview=preview, lam=lam,
                         mu_estimate=friction.mu if friction is not None else None))
-                    rec.record(k, join_columns(
-                        {"t": sample.t_s, "s": sample.s_m, "e_y": x[0], "e_psi": x[1], "v_y": x[2], "r": x[3],
-                         "delta": delta},
-                        info, {"lambda": lam, "kappa": sample.kappa, "mu_true": sample.mu_true},
-                        sample.extra, scheduler.last_gains, status.trace if status is not None else no_v2x))
+                    extra, gains = sample.extra, scheduler.last_gains
+                    v2x_cols = status.trace if status is not None else no_v2x
+                    row = {"t": sample.t_s, "s": sample.s_m, "e_y": x[0], "e_psi": x[1], "v_y": x[2], "r": x[3],
+                           "delta": delta, **info, "lambda": lam, "kappa": sample.kappa, "mu_true": sample.mu_true,
+                           **extra, **gains, **v2x_cols}
+                    if len(row) != N_OWN_COLUMNS + len(info) + len(extra) + len(gains) + len(v2x_cols):
+                        raise column_clash(dict.fromkeys(OWN_COLUMNS), info, extra, gains, v2x_cols)
+                    rec.record(k, row)
                     x = plant.step(x, delta, sample.kappa, sample.mu_true)
                     done = k + 1
                     road.write_back(x)

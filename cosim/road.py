@@ -9,21 +9,20 @@ it (and closes it again if starting fails), leaving closes it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any, Protocol, Self
 
+import msgspec
 import numpy as np
 
 
-@dataclass(frozen=True)
-class RoadSample:
-    """The road at the ego after this step's advance."""
+class RoadSample(msgspec.Struct, frozen=True):
+    """The road at the ego after this step's advance (a C-built struct: made once per step)."""
 
     t_s: float
     s_m: float
     kappa: float
     mu_true: float
-    extra: dict[str, Any] = field(default_factory=dict)
+    extra: dict[str, Any] = msgspec.field(default_factory=dict)
 
 
 class Road(Protocol):

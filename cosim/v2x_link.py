@@ -37,6 +37,8 @@ from v2x.sources import (
 )
 from v2x.world_model import WorldModel
 
+SURFACE_LABELS = {s: s.label for s in SurfaceState}  # a look-up per step, not a property call
+
 
 class WorldSideV2X:
     """Builds and publishes each step's messages from what SUMO knows: a step listener of the SUMO road.
@@ -157,7 +159,7 @@ class EgoV2X:
         est = self.world.friction_ahead(s_m, self.config.preview_m, t_s)
         info = self.world.weather(t_s)
         friction = None if est is None else FrictionAhead(mu=est.mu, age_s=est.age_s, confidence=est.confidence)
-        weather = None if info is None else WeatherNow(info.broadcast.surface.label, info.age_s)
+        weather = None if info is None else WeatherNow(SURFACE_LABELS[info.broadcast.surface], info.age_s)
         trace = {"v2x_delivered": len(report.deliveries), "v2x_accepted": len(report.accepted),
                  "v2x_rejected": rejected, "mu_est": est.mu if est else float("nan"),
                  "mu_est_age": est.age_s if est else float("nan"),

@@ -42,6 +42,8 @@ from pydantic import Field, model_validator
 from v2x.errors import V2XError
 from v2x.params import Params
 
+_STANDARD_NORMAL = NormalDist()  # read-only: its methods keep no state
+
 
 class OutageWindow(Params):
     """No delivery for sends in ``[t_start_s, t_end_s)``; optionally only inside a circular region.
@@ -140,7 +142,7 @@ class LinkChannel:
         cfg = self.config
         u = min(max(u, 1e-12), 1.0 - 1e-12)
         if cfg.latency_kind == "lognormal":
-            extra = cfg.latency_median_ms * math.exp(cfg.latency_sigma * NormalDist().inv_cdf(u))
+            extra = cfg.latency_median_ms * math.exp(cfg.latency_sigma * _STANDARD_NORMAL.inv_cdf(u))
         elif cfg.latency_kind == "exponential":
             extra = -cfg.latency_mean_ms * math.log1p(-u)
         elif cfg.latency_kind == "uniform":

@@ -30,6 +30,7 @@ from v2x.errors import MessageDecodeError
 MU_DECODE_MAX = 2.0
 MU_CONFIDENCE_TOLERANCE = 0.1
 """Half-width of the interval that ``mu_confidence`` refers to: P(|mu_true - mu_estimate| <= 0.1)."""
+_STANDARD_NORMAL = NormalDist()  # read-only: its methods keep no state
 
 UInt32 = Annotated[int, Meta(ge=0, le=2**32 - 1)]
 UInt16 = Annotated[int, Meta(ge=0, le=2**16 - 1)]
@@ -363,7 +364,7 @@ def sigma_from_confidence(confidence: float) -> float:
         return float("inf")
     if confidence >= 1.0:
         return 0.0
-    return MU_CONFIDENCE_TOLERANCE / NormalDist().inv_cdf(0.5 * (1.0 + confidence))
+    return MU_CONFIDENCE_TOLERANCE / _STANDARD_NORMAL.inv_cdf(0.5 * (1.0 + confidence))
 
 
 def confidence_from_sigma(sigma: float) -> float:
@@ -372,4 +373,4 @@ def confidence_from_sigma(sigma: float) -> float:
         return 1.0
     if sigma == float("inf"):
         return 0.0
-    return 2.0 * NormalDist().cdf(MU_CONFIDENCE_TOLERANCE / sigma) - 1.0
+    return 2.0 * _STANDARD_NORMAL.cdf(MU_CONFIDENCE_TOLERANCE / sigma) - 1.0

@@ -86,3 +86,7 @@ class KalmanResidual:
 
     def gain(self, ratio: float) -> float:
         return ramp_down(ratio, 1.0, self.params.ratio_zero)
+
+    def of(self, inputs) -> float:
+        """The `residual` signal: update the filter with the measured state, the gain of its windowed NIS."""
+        return self.gain(self.update(inputs.x, inputs.delta_prev_rad, inputs.kappa_prev))

@@ -7,7 +7,7 @@ import math
 from pydantic import Field, model_validator
 
 from controllers.params import Params
-from controllers.schedulers.base import FrictionAhead, WeatherNow
+from controllers.schedulers.base import FrictionAhead, SchedulerInputs, WeatherNow
 
 
 def ramp_down(value: float, full: float, zero: float) -> float:
@@ -37,6 +37,10 @@ class StateSignal(Params):
     def gain(self, e_y: float, e_psi: float) -> float:
         ratio = max(abs(e_y) / self.ey_box_m, abs(e_psi) / self.epsi_box_rad)
         return ramp_down(ratio, self.ratio_full, self.ratio_zero)
+
+    def of(self, inputs: SchedulerInputs) -> float:
+        """The gain of the scheduler's inputs (the `Signal.gain` of the `state` signal)."""
+        return self.gain(float(inputs.x[0]), float(inputs.x[1]))
 
 
 # keyed by surface label; the scenario schema checks every key against the one vocabulary
@@ -74,6 +78,14 @@ class FrictionSignal(Params):
 
     def gain(self, report: FrictionAhead | None, weather: WeatherNow | None) -> float:
         return min(self.friction_gain(report), self.weather_gain(weather))
+
+    def of(self, inputs: SchedulerInputs) -> float:
+        """The `v2x` signal: friction ahead and weather as the ego's V2X world model reports them."""
+        return min(self.friction_gain(inputs.friction_ahead), self.weather_gain(inputs.weather))
+
+    def oracle_of(self, inputs: SchedulerInputs) -> float:
+        """The `oracle` signal: the true friction under the ego."""
+        return self.oracle_gain(inputs.mu_true)
 
     def oracle_gain(self, mu_true: float | None) -> float:
         """The true friction under the ego with full confidence: an upper bound for the V2X signal."""

@@ -49,20 +49,20 @@ class Signal:
 
 
 def _state(config: SchedulerConfig, model: DiscreteModel) -> Signal:
-    return Signal(lambda i: config.state.gain(float(i.x[0]), float(i.x[1])))
+    return Signal(config.state.of)
 
 
 def _v2x(config: SchedulerConfig, model: DiscreteModel) -> Signal:
-    return Signal(lambda i: config.friction.gain(i.friction_ahead, i.weather))
+    return Signal(config.friction.of)
 
 
 def _oracle(config: SchedulerConfig, model: DiscreteModel) -> Signal:
-    return Signal(lambda i: config.friction.oracle_gain(i.mu_true))
+    return Signal(config.friction.oracle_of)
 
 
 def _residual(config: SchedulerConfig, model: DiscreteModel) -> Signal:
     monitor = KalmanResidual(model, config.residual)
-    return Signal(lambda i: monitor.gain(monitor.update(i.x, i.delta_prev_rad, i.kappa_prev)), monitor.reset)
+    return Signal(monitor.of, monitor.reset)
 
 
 SIGNALS: dict[str, Callable[[SchedulerConfig, DiscreteModel], Signal]] = {
