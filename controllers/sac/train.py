@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from controllers.files import atomic_write
 from controllers.sac.checkpoints import provenance_path, save_actor, weights_path, write_json
 
 NOMINAL_X0 = (0.2, 0.05, 0.0, 0.0)
@@ -116,13 +117,9 @@ class _Progress:
 
 
 def save_checkpoint(model: Any, run_dir: Path, wall_s: float) -> None:
-    """Model, replay buffer and wall time, each written to a temp file then renamed."""
-    tmp_model = run_dir / "checkpoint.tmp.zip"
-    model.save(tmp_model)
-    tmp_buf = run_dir / "replay.tmp.pkl"
-    model.save_replay_buffer(tmp_buf)
-    tmp_buf.replace(run_dir / "replay.pkl")
-    tmp_model.replace(run_dir / "checkpoint.zip")
+    """Model, replay buffer and wall time, each written to a temp file then renamed (buffer first)."""
+    atomic_write(run_dir / "replay.pkl", model.save_replay_buffer)
+    atomic_write(run_dir / "checkpoint.zip", model.save)
     write_json(run_dir / "checkpoint.json", {"num_timesteps": int(model.num_timesteps), "wall_s": wall_s})
 
 
