@@ -39,18 +39,19 @@ from controllers.vehicle import (
 )
 
 NonNegative = Annotated[float, Field(ge=0)]
+Weight = Annotated[float, Field(ge=0, le=1e6)]  # beyond that the QP's conditioning, not the weight, decides
 
 
 class MpcWeights(Params):
     """The MPC section's horizon, weights (Q = Q_f = diag(14, 5, 1, 2), R = 0.06, R_d = 1.5) and limits."""
 
     horizon: int = Field(15, ge=1, le=200)
-    q_diag: tuple[NonNegative, NonNegative, NonNegative, NonNegative] = (14.0, 5.0, 1.0, 2.0)
-    qf_diag: tuple[NonNegative, NonNegative, NonNegative, NonNegative] = (14.0, 5.0, 1.0, 2.0)
-    r: float = Field(0.06, gt=0)
-    r_d: NonNegative = 1.5
-    delta_max_rad: float = Field(DELTA_MAX_RAD, gt=0)
-    delta_rate_max_rad: float = Field(DELTA_RATE_MAX_RAD, gt=0)
+    q_diag: tuple[Weight, Weight, Weight, Weight] = (14.0, 5.0, 1.0, 2.0)
+    qf_diag: tuple[Weight, Weight, Weight, Weight] = (14.0, 5.0, 1.0, 2.0)
+    r: float = Field(0.06, ge=1e-6, le=1e6)
+    r_d: Weight = 1.5
+    delta_max_rad: float = Field(DELTA_MAX_RAD, gt=0, le=1.5)
+    delta_rate_max_rad: float = Field(DELTA_RATE_MAX_RAD, gt=0, le=1.5)
 
 
 class MpcConfig(MpcWeights):

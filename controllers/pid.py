@@ -13,15 +13,17 @@ mean|delta| 0.00279 (-0.1 %).
 
 from __future__ import annotations
 
+from pydantic import Field
+
 from controllers.base import Info, Observation, saturate
 from controllers.params import Params
 from controllers.vehicle import DELTA_MAX_RAD, CurvatureFeedforward, VehicleParams
 
 
 class PidGains(Params):
-    kp: float = 0.3563
-    ki: float = 0.0
-    kd: float = 0.0635
+    kp: float = Field(0.3563, ge=-1e3, le=1e3)
+    ki: float = Field(0.0, ge=-1e3, le=1e3)
+    kd: float = Field(0.0635, ge=-1e3, le=1e3)
 
 
 class PidController:

@@ -9,7 +9,6 @@ RMSE, max|e_y| and divergences per scheduler and scenario).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,6 +18,7 @@ import yaml
 
 from controllers.kinds import CONTROLLERS
 from controllers.schedulers.variants import VARIANTS
+from cosim import jsonio
 from cosim.batch import Cell, run_cells
 from cosim.errors import CosimError
 from cosim.scenario import load_scenario
@@ -138,7 +138,7 @@ def ablate(plan: AblationPlan, out: Path, workers: int = 2) -> list[dict[str, An
     rows = summarize(cells, docs)
     results = {"rows": rows, "cells": [{"label": c.label, "hash": d["hash"], "episodes": d["episodes"]}
                                        for c, d in zip(cells, docs, strict=True)]}
-    (out / "results.json").write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
+    (out / "results.json").write_text(jsonio.dumps(results, indent=2, sort_keys=True) + "\n")
     (out / "results.md").write_text("# Scheduler ablation\n\n" + markdown(rows))
     first_seed = plan.seeds[0]
     for scenario in dict.fromkeys(c.label["scenario"] for c in cells):

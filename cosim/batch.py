@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from controllers.files import atomic_write
+from cosim import jsonio
 from cosim.scenario import Scenario
 
 
@@ -65,7 +66,7 @@ def _store_file(store: Path, cell: Cell) -> Path:
 def _worker(args: tuple[Cell, str, bool]) -> str:
     cell, store, keep = args
     path = _store_file(Path(store), cell)
-    atomic_write(path, json.dumps(run_cell(cell, keep), sort_keys=True) + "\n")
+    atomic_write(path, jsonio.dumps(run_cell(cell, keep), sort_keys=True) + "\n")
     return str(path)
 
 

@@ -45,12 +45,13 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from cosim.episode import run_episode
-    from cosim.runs import default_run_dir, metrics_table, write_run
+    from cosim.episode import EpisodeInterrupted, run_episode
+    from cosim.runs import default_run_dir, metrics_table, prepare_run_dir, write_run
     from cosim.scenario import load_scenario
 
     overrides = [*args.set, "road.gui=true"] if args.gui else args.set
     scenario = load_scenario(args.scenario, overrides)
+    args.gui = args.gui or bool(getattr(scenario.road, "gui", False))  # --gui and --set road.gui=true alike
     if args.gui and not scenario.road.has_route:
         raise CosimError(f"--gui: {args.scenario} has no SUMO road to show (road.kind: {scenario.road.kind!r})")
     if args.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
@@ -58,12 +59,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if (args.split or args.connect) and not scenario.road.has_route:
         raise CosimError(f"{args.scenario}: split mode needs a SUMO road (road.kind: sumo), got {scenario.road.kind!r}")
     out = Path(args.out) if args.out else default_run_dir(scenario)
+    prepare_run_dir(out)  # before any work: a run that cannot be written is not started
     results = []
     specs = scenario.episodes()
-    with world_factory(args, overrides) as world:
-        for spec in progress(specs, desc=scenario.name, disable=len(specs) < 4):
-            results.append(run_episode(scenario, spec, world))
-    doc = write_run(scenario, results, out)
+    interrupted = None
+    try:
+        with world_factory(args, overrides) as world:
+            for spec in progress(specs, desc=scenario.name, disable=len(specs) < 4):
+                results.append(run_episode(scenario, spec, world))
+    except EpisodeInterrupted as exc:  # Ctrl-C: keep what ran, the interrupted episode's partial trace too
+        results.append(exc.result)
+        interrupted = exc.result.error
+    doc = write_run(scenario, results, out, plots=not interrupted)  # interrupted: the data now, no figures
+    if interrupted:
+        print(f"cosim: {interrupted}; partial run kept in {out}", file=sys.stderr)
+        return 130
     print(metrics_table(doc["episodes"]))
     print(f"run folder: {out}")
     failed = [r.error for r in results if r.error]
@@ -134,10 +144,19 @@ def world_factory(args: argparse.Namespace, overrides: list[str]):
                 session.close()
         finally:
             if proc is not None:
-                try:
-                    proc.wait(timeout=30)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
+                stop_child(proc, grace_s=1.0 if sys.exc_info()[0] is None else 0.2)
+
+
+def stop_child(proc: subprocess.Popen, grace_s: float = 1.0) -> None:
+    """Let the world process finish on its own for ``grace_s``, then end it (SIGTERM, then SIGKILL)."""
+    for stop in (None, proc.terminate, proc.kill):
+        if stop is not None:
+            stop()
+        try:
+            proc.wait(timeout=grace_s)
+            return
+        except subprocess.TimeoutExpired:
+            continue
 
 
 def _cmd_world(args: argparse.Namespace) -> int:
@@ -221,6 +240,9 @@ def main(argv: list[str] | None = None) -> int:
     except CosimError as exc:
         print(f"cosim: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("cosim: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -135,6 +135,23 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, world: WorldFactory = emb
                     summary = v2x.summary()
     except CosimError as exc:
         error = str(exc)
+    except KeyboardInterrupt:
+        error = f"interrupted (SIGINT) after {done} of {steps} steps"
+        raise EpisodeInterrupted(_result(spec, scenario, rec, x, done, error, road, summary, controller,
+                                         scheduler, 0.0)) from None
+    return _result(spec, scenario, rec, x, done, error, road, summary, controller, scheduler, t_loop)
+
+
+class EpisodeInterrupted(KeyboardInterrupt):
+    """Ctrl-C during an episode: still an interrupt for whoever does not look, the partial result for who does."""
+
+    def __init__(self, result: EpisodeResult) -> None:
+        super().__init__(result.error)
+        self.result = result
+
+
+def _result(spec, scenario, rec, x, done, error, road, summary, controller, scheduler, t_loop) -> EpisodeResult:
+    """The episode's result from where its loop stopped (x is x_done): last row, metrics, V2X summary, counters."""
     route_xy = road.route_xy() if road is not None else None
     rec.record(done, {"t": done * scenario.dt_s, **dict(zip(STATE_COLUMNS, x, strict=True))})
     trace = rec.result()

@@ -8,7 +8,6 @@ every cell.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -16,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from controllers.kinds import CONTROLLERS as KINDS
+from cosim import jsonio
 from cosim import paper_values as paper
 from cosim.batch import Cell, run_cells
 from cosim.metrics import lam_score
@@ -183,7 +183,7 @@ def reproduce(out: Path, opts: ReproduceOptions = ReproduceOptions()) -> dict[st
     cells = plan(opts)
     docs = run_cells(cells, out / "store", workers=opts.workers, desc="reproduce")
     res = aggregate(cells, docs)
-    (out / "results.json").write_text(json.dumps(res, indent=2, sort_keys=True, default=str) + "\n")
+    (out / "results.json").write_text(jsonio.dumps(res, indent=2, sort_keys=True, default=str) + "\n")
     figure1(opts, out)
     (out / "report.md").write_text(report_markdown(res, opts))
     return res

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +18,9 @@ import yaml
 
 from controllers.files import atomic_write
 from controllers.kinds import CONTROLLERS
+from cosim import jsonio
 from cosim.episode import EpisodeResult
+from cosim.errors import CosimError
 from cosim.scenario import Scenario
 
 
@@ -28,6 +31,39 @@ def scenario_hash(scenario: Scenario) -> str:
 
 def default_run_dir(scenario: Scenario, root: Path = Path("runs")) -> Path:
     return root / f"{scenario.name}-{scenario_hash(scenario)}"
+
+
+MANIFEST = ".cosim-files"  # what the last run wrote into its folder, so the next one can clear it
+
+
+def prepare_run_dir(out: Path) -> None:
+    """Make ``out`` ready before any work: a writable folder, the previous run's files gone.
+
+    Raises CosimError naming the folder when it is a file, cannot be made or written, or its name
+    is too long; only files a previous run listed in its manifest are removed.
+    """
+    try:
+        if out.exists() and not out.is_dir():
+            raise CosimError(f"--out {out}: is a file, expected a folder for the run")
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".probe-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+        manifest = out / MANIFEST
+        if manifest.is_file():
+            for name in manifest.read_text().split():
+                if "/" not in name and name not in ("", ".", ".."):
+                    (out / name).unlink(missing_ok=True)
+            manifest.unlink()
+    except OSError as exc:
+        raise CosimError(f"--out {out}: cannot write the run there ({exc.strerror or exc})") from None
+
+
+def record_files(out: Path, names: list[str]) -> None:
+    """Add ``names`` to the run folder's manifest (files written by cosim into ``out``)."""
+    manifest = out / MANIFEST
+    old = manifest.read_text().split() if manifest.is_file() else []
+    atomic_write(manifest, "\n".join(dict.fromkeys([*old, *names])) + "\n")
 
 
 def episode_entry(scenario: Scenario, result: EpisodeResult) -> dict[str, Any]:
@@ -82,29 +118,35 @@ def trace_csv(results: list[EpisodeResult]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_run(scenario: Scenario, results: list[EpisodeResult], out_dir: Path) -> dict[str, Any]:
-    """Write the run folder; returns the metrics document."""
+def write_run(scenario: Scenario, results: list[EpisodeResult], out_dir: Path, plots: bool = True) -> dict[str, Any]:
+    """Write the run folder; returns the metrics document (every file it wrote is in the folder's manifest)."""
     out_dir.mkdir(parents=True, exist_ok=True)
+    written = ["scenario.yaml", "metrics.json"]
     atomic_write(out_dir / "scenario.yaml", yaml.safe_dump(scenario.model_dump(mode="json"), sort_keys=False))
     entries = [episode_entry(scenario, r) for r in results]
     doc = {"scenario": scenario.name, "hash": scenario_hash(scenario), "episodes": entries,
            "summary": summarize(entries)}
-    atomic_write(out_dir / "metrics.json", json.dumps(doc, indent=2) + "\n")
+    atomic_write(out_dir / "metrics.json", jsonio.dumps(doc, indent=2) + "\n")
     if scenario.outputs.trace:
         atomic_write(out_dir / "trace.csv", trace_csv(results))
-    if scenario.outputs.plot:
+        written.append("trace.csv")
+    if scenario.outputs.plot and plots:
         from cosim.plots import plot_episodes
 
         plot_episodes(results, out_dir / "fig1.png", title=f"{scenario.name} ({scenario.controller.kind})")
+        written.append("fig1.png")
         first = results[0]
         if first.route_xy is not None and "x" in first.trace:
             from cosim.plots import plot_route_map
 
             plot_route_map(first, out_dir / "route_map.png", title=f"{scenario.name}: ego path (episode 0)")
+            written.append("route_map.png")
         if "mu_est" in first.trace:
             from cosim.plots import plot_v2x_timeline
 
             plot_v2x_timeline(first, out_dir / "v2x_timeline.png", title=f"{scenario.name}: V2X over the route")
+            written.append("v2x_timeline.png")
+    record_files(out_dir, written)
     return doc
 
 

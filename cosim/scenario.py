@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
-import yaml
 from pydantic import Field, ValidationError, model_validator
 
 from controllers.kinds import ControllerConfig
@@ -29,9 +28,13 @@ from controllers.vehicle import VehicleParams
 from cosim.errors import CosimError
 from cosim.sumo.config import SumoRoadConfig
 from cosim.v2x_config import V2XConfig
+from cosim.yamlio import parse_yaml, read_yaml
 from v2x.messages import SurfaceState
 
 DEFAULT_STEPS = 400
+# sizes a scenario may ask for: beyond them a run is a typo, not an experiment
+MAX_STEPS = 10_000_000  # 5.8 days of 0.05 s steps; the trace streams to disk, memory stays flat
+MAX_EPISODES = 100_000  # initial-state grid x repeats
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
 
@@ -43,12 +46,12 @@ class VehicleConfig(Params):
     the PID and the curvature feedforwards are built for it.
     """
 
-    mass_kg: Positive = VehicleParams.mass_kg
-    yaw_inertia_kgm2: Positive = VehicleParams.yaw_inertia_kgm2
-    lf_m: Positive = VehicleParams.lf_m
-    lr_m: Positive = VehicleParams.lr_m
-    cf_n_per_rad: Positive = VehicleParams.cf_n_per_rad
-    cr_n_per_rad: Positive = VehicleParams.cr_n_per_rad
+    mass_kg: Annotated[float, Field(ge=50.0, le=100_000.0)] = VehicleParams.mass_kg
+    yaw_inertia_kgm2: Annotated[float, Field(ge=10.0, le=1e7)] = VehicleParams.yaw_inertia_kgm2
+    lf_m: Annotated[float, Field(ge=0.1, le=10.0)] = VehicleParams.lf_m
+    lr_m: Annotated[float, Field(ge=0.1, le=10.0)] = VehicleParams.lr_m
+    cf_n_per_rad: Annotated[float, Field(ge=100.0, le=1e7)] = VehicleParams.cf_n_per_rad
+    cr_n_per_rad: Annotated[float, Field(ge=100.0, le=1e7)] = VehicleParams.cr_n_per_rad
     vx_mps: Annotated[float, Field(ge=5.0, le=35.0)] = VehicleParams.vx_mps
 
     def params(self, dt_s: float) -> VehicleParams:
@@ -57,20 +60,26 @@ class VehicleConfig(Params):
                              vx_mps=self.vx_mps, dt_s=dt_s)
 
 
+LateralM = Annotated[float, Field(ge=-50.0, le=50.0)]  # e_y: beyond a road's width
+HeadingRad = Annotated[float, Field(ge=-3.2, le=3.2)]
+LateralMps = Annotated[float, Field(ge=-50.0, le=50.0)]
+YawRateRps = Annotated[float, Field(ge=-10.0, le=10.0)]
+
+
 class InitialState(Params):
-    e_y: float = 0.2
-    e_psi: float = 0.05
-    v_y: float = 0.0
-    r: float = 0.0
+    e_y: LateralM = 0.2
+    e_psi: HeadingRad = 0.05
+    v_y: LateralMps = 0.0
+    r: YawRateRps = 0.0
 
 
 class InitialGrid(Params):
     """A grid of initial conditions (the paper's multi-IC ensemble): every (e_y, e_psi) pair."""
 
-    e_y: list[float] = Field(min_length=1)
-    e_psi: list[float] = Field(min_length=1)
-    v_y: float = 0.0
-    r: float = 0.0
+    e_y: list[LateralM] = Field(min_length=1, max_length=1000)
+    e_psi: list[HeadingRad] = Field(min_length=1, max_length=1000)
+    v_y: LateralMps = 0.0
+    r: YawRateRps = 0.0
 
 
 class StraightRoadConfig(Params):
@@ -81,11 +90,14 @@ class StraightRoadConfig(Params):
     mu: Annotated[float, Field(ge=0, le=1.2)] = 1.0
 
 
+NoiseStd = Annotated[float, Field(ge=0, le=10.0)]
+
+
 class PlantConfig(Params):
     """Perturbations of the true plant against the controllers' nominal model."""
 
-    stiffness_scale: Positive = 1.0  # Case D: 0.8
-    process_noise_std: tuple[NonNegative, NonNegative, NonNegative, NonNegative] = (0.0, 0.0, 0.0, 0.0)  # Case C
+    stiffness_scale: Annotated[float, Field(gt=0, le=10.0)] = 1.0  # Case D: 0.8
+    process_noise_std: tuple[NoiseStd, NoiseStd, NoiseStd, NoiseStd] = (0.0, 0.0, 0.0, 0.0)  # Case C
     tyre: Literal["brush", "linear"] = "brush"
 
 
@@ -108,11 +120,11 @@ class EpisodeSpec:
 
 class Scenario(Params):
     name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
-    seed: Annotated[int, Field(ge=0)] = 0
-    steps: Annotated[int, Field(ge=1)] | None = None
+    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
+    steps: Annotated[int, Field(ge=1, le=MAX_STEPS)] | None = None
     duration_s: Positive | None = None
-    dt_s: Positive = 0.05
-    repeats: Annotated[int, Field(ge=1)] = 1
+    dt_s: Annotated[float, Field(ge=1e-4, le=1.0)] = 0.05
+    repeats: Annotated[int, Field(ge=1, le=MAX_EPISODES)] = 1
     vehicle: VehicleConfig = VehicleConfig()
     initial_state: InitialState | InitialGrid = InitialState()
     road: RoadConfig = StraightRoadConfig()
@@ -126,6 +138,14 @@ class Scenario(Params):
     def _one_length(self) -> Scenario:
         if self.steps is not None and self.duration_s is not None:
             raise ValueError("give either steps or duration_s, not both")
+        if self.duration_s is not None and not 1 <= round(self.duration_s / self.dt_s) <= MAX_STEPS:
+            raise ValueError(f"duration_s: {self.duration_s} s is {round(self.duration_s / self.dt_s)} steps of "
+                             f"dt_s = {self.dt_s} s; expected 1 to {MAX_STEPS}")
+        ic = self.initial_state
+        n_ic = len(ic.e_y) * len(ic.e_psi) if isinstance(ic, InitialGrid) else 1
+        if n_ic * self.repeats > MAX_EPISODES:
+            raise ValueError(f"initial_state x repeats: {n_ic * self.repeats} episodes; "
+                             f"expected at most {MAX_EPISODES}")
         if self.v2x.enabled and not self.road.has_route:
             raise ValueError("v2x.enabled needs a SUMO road (road.kind: sumo): the sources live in SUMO")
         labels = {s.label for s in SurfaceState}
@@ -178,13 +198,7 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
     path = Path(path)
     if not path.is_file():
         raise CosimError(f"{path}: scenario file not found")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise CosimError(f"{path}: malformed YAML{where}: {problem}") from None
+    data = read_yaml(path)
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -203,35 +217,48 @@ def validate_scenario(data: dict[str, Any], source: str = "scenario") -> Scenari
 
 
 def apply_override(data: dict[str, Any], item: str) -> None:
-    """`a.b.c=value` sets data['a']['b']['c'] to the YAML value of `value`."""
+    """`a.b.c=value` sets data['a']['b']['c'] to the YAML value of `value`; a number indexes a list (`rsus.0`)."""
     key, sep, raw = item.partition("=")
     if not sep or not key or any(not part for part in key.split(".")):
         raise CosimError(f"--set {item!r}: expected dotted.key=value")
     try:
-        value = yaml.safe_load(raw) if raw != "" else ""
-    except yaml.YAMLError:
+        value = parse_yaml(raw, f"--set {key}") if raw != "" else ""
+    except CosimError:
         raise CosimError(f"--set {item!r}: the value is not valid YAML") from None
-    node = data
+    node: Any = data
     parts = key.split(".")
-    for part in parts[:-1]:
-        child = node.setdefault(part, {})
-        if not isinstance(child, dict):
-            raise CosimError(f"--set {item!r}: {part!r} is not a section")
-        node = child
-    node[parts[-1]] = value
+    for depth, part in enumerate(parts):
+        last = depth == len(parts) - 1
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise CosimError(f"--set {item!r}: {'.'.join(parts[:depth]) or part!r} is a list of {len(node)}; "
+                                 f"expected an index 0..{len(node) - 1}, got {part!r}")
+            index = int(part)
+            if last:
+                node[index] = value
+            else:
+                node = node[index]
+        elif isinstance(node, dict):
+            if last:
+                node[part] = value
+            else:
+                node = node.setdefault(part, {})
+        else:
+            raise CosimError(f"--set {item!r}: {'.'.join(parts[:depth])!r} is a value, not a section")
 
 
 def describe_error(exc: ValidationError) -> str:
     """The first validation error as 'field a.b: what was expected (got ...)'."""
     err = exc.errors()[0]
     loc = ".".join(str(p) for p in err["loc"] if not _is_union_tag(p))
-    msg = err["msg"]
+    msg = " ".join(err["msg"].split())  # one line, whatever a nested validator put in it
     if err["type"] == "extra_forbidden":
         msg = "unknown key"
     elif err["type"] == "value_error":
         msg = msg.removeprefix("Value error, ")
     elif "input" in err and err["type"] != "missing" and not isinstance(err["input"], dict):
-        msg = f"{msg} (got {err['input']!r})"
+        got = repr(err["input"])
+        msg = f"{msg} (got {got if len(got) <= 80 else got[:77] + '...'})"
     more = f" (+{len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
     return f"field {loc or '<root>'}: {msg}{more}"
 

@@ -37,7 +37,9 @@ from cosim.v2x_sources import source_kinds
 from v2x.bus import BusPublisher
 from v2x.errors import V2XError
 
-TIMEOUT_S = 30.0
+TIMEOUT_S = 30.0  # a live peer that says nothing for this long is stuck
+PEER_POLL_S = 0.2  # how often a wait looks at the peer's liveliness
+PEER_GRACE_S = 0.3  # after the peer's token is gone, what it sent before has this long to arrive
 
 
 class RouteInit(msgspec.Struct, array_like=True, frozen=True):
@@ -88,31 +90,66 @@ def route_shapes(route) -> list[tuple[str, str, list[tuple[float, float]], float
     return shapes
 
 
-class _Channel:
-    """One Zenoh publisher and one inbox (read on this thread, see :mod:`v2x.inbox`), with readiness waits."""
+def alive_key(run_id: str, side: str) -> str:
+    return f"cosim/{run_id}/alive/{side}"
 
-    def __init__(self, session, pub_key: str, sub_key: str, decoder: msgspec.msgpack.Decoder) -> None:
+
+class _Channel:
+    """One Zenoh publisher and one inbox (read on this thread, see :mod:`v2x.inbox`), with readiness waits.
+
+    Each side holds a Zenoh liveliness token for the episode and watches the other's: when the peer
+    process dies (even by kill -9) its session's link drops and Zenoh withdraws the token within
+    milliseconds, so a wait for the peer ends with the cause in about `PEER_GRACE_S`, not at the
+    `TIMEOUT_S` that only a live but silent peer reaches.
+    """
+
+    def __init__(self, session, pub_key: str, sub_key: str, decoder: msgspec.msgpack.Decoder,
+                 me: str, peer: str) -> None:
         import zenoh
 
         from v2x.inbox import Inbox
 
-        self._decoder = decoder
+        self._decoder, self.peer = decoder, peer
         # express: a per-step control message, sent at once rather than batched (latency, not throughput)
         self.pub = session.declare_publisher(pub_key, congestion_control=zenoh.CongestionControl.BLOCK, express=True)
         self._inbox = Inbox(session, sub_key, sub_key, capacity=64)  # the peers are at most a step apart
+        self._seen_peer = self._peer_gone = False
+        self._token = session.liveliness().declare_token(me)
+        self._watch = session.liveliness().declare_subscriber(peer, self._on_liveliness, history=True)
+
+    def _on_liveliness(self, sample) -> None:  # Zenoh's thread: two flags, nothing else
+        import zenoh
+
+        if sample.kind == zenoh.SampleKind.PUT:
+            self._seen_peer = True
+        elif self._seen_peer:
+            self._peer_gone = True
 
     def wait_matched(self, what: str) -> None:
         deadline = time.monotonic() + TIMEOUT_S
         while not getattr(self.pub.matching_status, "matching", False):
+            if self._peer_gone:
+                raise CosimError(f"split: the other process is gone (its liveliness token {self.peer} was "
+                                 f"withdrawn) while waiting for a peer for {what}")
             if time.monotonic() > deadline:
                 raise CosimError(f"split: no peer for {what} after {TIMEOUT_S:.0f} s")
             time.sleep(0.001)
 
     def next(self, what: str) -> bytes:
-        item = self._inbox.wait(time.monotonic() + TIMEOUT_S)
-        if item is None:
-            raise CosimError(f"split: no {what} from the other side after {TIMEOUT_S:.0f} s")
-        return item[1]
+        deadline = time.monotonic() + TIMEOUT_S
+        gone_since = None
+        while True:
+            item = self._inbox.wait(min(deadline, time.monotonic() + PEER_POLL_S))
+            if item is not None:
+                return item[1]
+            now = time.monotonic()
+            if self._peer_gone:  # what it sent before it died is read first
+                gone_since = now if gone_since is None else gone_since
+                if now - gone_since >= PEER_GRACE_S:
+                    raise CosimError(f"split: the other process is gone (its liveliness token {self.peer} was "
+                                     f"withdrawn) while waiting for {what}")
+            if now >= deadline:
+                raise CosimError(f"split: no {what} from the other side after {TIMEOUT_S:.0f} s")
 
     def get(self, what: str):
         data = self.next(what)
@@ -122,6 +159,8 @@ class _Channel:
             raise CosimError(f"split: undecodable {what}: {exc}") from None
 
     def close(self) -> None:
+        self._watch.undeclare()
+        self._token.undeclare()
         self.pub.undeclare()
         self._inbox.close()
 
@@ -142,7 +181,8 @@ def serve_episode(scenario: Scenario, spec: EpisodeSpec, session) -> None:
     n_preview = CONTROLLERS[scenario.controller.kind].preview(scenario.controller)
     with contextlib.ExitStack() as stack:
         chan = stack.enter_context(_Channel(session, road_key(run_id), ego_key(run_id),
-                                            msgspec.msgpack.Decoder(EgoState)))
+                                            msgspec.msgpack.Decoder(EgoState), alive_key(run_id, "world"),
+                                            alive_key(run_id, "ego")))
 
         def fail(k: int, exc: CosimError) -> None:
             chan.pub.put(ENCODER.encode(RoadFrame(k, 0.0, 0.0, 0.0, 0.0, [], {}, str(exc))))
@@ -190,7 +230,8 @@ class RemoteRoad(RoadLifetime):
         self._on_marker = on_marker
         self._decoder_init = msgspec.msgpack.Decoder(RouteInit)
         self._decoder_frame = msgspec.msgpack.Decoder(RoadFrame)
-        self._chan = _Channel(session, ego_key(run_id), road_key(run_id), msgspec.msgpack.Decoder())
+        self._chan = _Channel(session, ego_key(run_id), road_key(run_id), msgspec.msgpack.Decoder(),
+                              alive_key(run_id, "ego"), alive_key(run_id, "world"))
         self._frame: RoadFrame | None = None
         self.route = None
         self._k = 0

@@ -20,6 +20,8 @@ from v2x.security import VerifierConfig
 from v2x.sources import VehicleReporterConfig, WeatherServiceConfig
 from v2x.world_model import WorldModelConfig
 
+NonNegative = Annotated[float, Field(ge=0)]
+
 
 class RsuSpec(Params):
     """A roadside unit beside the route that measures the friction of the edges it watches."""
@@ -45,8 +47,8 @@ class SpooferSpec(Params):
     key_seed: str = "untrusted-spoofer"
     s_range_m: tuple[float, float] = Field(description="the stretch of route it claims is dry")
     mu: float = Field(1.0, ge=0, le=2)
-    rate_hz: float = Field(10.0, gt=0, le=1e7)  # up to a 500 000-message burst per step: flood tests
-    active_s: tuple[float, float] = (0.0, float("inf"))  # when it transmits (episode time)
+    rate_hz: float = Field(10.0, gt=0, le=100.0)  # a scenario's attacker, like every source, is rate-bounded
+    active_s: tuple[NonNegative, NonNegative | None] = (0.0, None)  # when it transmits (episode time; None: to the end)
 
 
 class V2XConfig(Params):

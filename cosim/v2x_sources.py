@@ -84,7 +84,8 @@ class Spoofer:
     def due(self, t_s: float) -> list[Outgoing]:
         out = []
         n = self._schedule.count_due(t_s)
-        if not self.spec.active_s[0] <= t_s < self.spec.active_s[1]:
+        start, end = self.spec.active_s
+        if not (start <= t_s and (end is None or t_s < end)):
             return out
         for i in range(n):
             x, y = self._points[i % len(self._points)]

@@ -123,7 +123,7 @@ class RainEvent(_Event):
     """Rain starts (or changes intensity)."""
 
     kind: Literal["rain"] = "rain"
-    intensity_mm_h: float = Field(gt=0.0, description="rain intensity (mm/h)")
+    intensity_mm_h: float = Field(gt=0.0, le=500.0, description="rain intensity (mm/h); 500 is past any record")
 
     def target(self, table: dict[SurfaceState, float]) -> tuple[SurfaceState, float]:
         state, mu = rain_surface(self.intensity_mm_h)

@@ -109,7 +109,7 @@ def test_every_config_model_has_one_of_the_two_strict_bases():
     from controllers.params import Params
     from v2x.params import Params as V2XParams
 
-    assert Params.model_config == V2XParams.model_config == {"extra": "forbid", "frozen": True}
+    assert Params.model_config == V2XParams.model_config == {"extra": "forbid", "frozen": True, "allow_inf_nan": False}
     loose = [m.__qualname__ for m in _models() if m not in (Params, V2XParams)
              and not issubclass(m, Params | V2XParams)]
     assert not loose, f"pydantic models without the strict base: {loose}"

@@ -61,10 +61,11 @@ def open_listener(attempts: int = 5) -> tuple[zenoh.Session, str]:
 class EmbeddedBus:
     """Both ends in one process.
 
-    By default one peer session (listening on a free ``tcp/127.0.0.1`` port, multicast scouting
-    off) carries both ends, and Zenoh hands each put to the ego side's inbox before it returns
-    (no thread in between); ``two_sessions=True`` connects a second, publisher session to the
-    ego session's endpoint over loopback TCP instead. Both sides have completed
+    By default one peer session carries both ends, with no listener and no scouting at all: no
+    other process can connect to it, let alone publish on the run's keys, and Zenoh hands each
+    put to the ego side's inbox before it returns (no thread in between). ``two_sessions=True``
+    (bus tests and benchmarks) makes the ego session listen on a free ``tcp/127.0.0.1`` port and
+    connects a second, publisher session to it over loopback TCP instead. Both sides have completed
     :meth:`~BusPublisher.wait_ready` when the constructor returns. Use as a context manager
     or call :meth:`close`.
     """
@@ -76,7 +77,10 @@ class EmbeddedBus:
                            f"max_sources={config.max_sources}")
         self._sessions: list[zenoh.Session] = []
         try:
-            ego_session, self.endpoint = open_listener()
+            if two_sessions:
+                ego_session, self.endpoint = open_listener()
+            else:
+                ego_session, self.endpoint = open_session(), None
             self._sessions.append(ego_session)
             if two_sessions:
                 self._sessions.append(open_session(connect=[self.endpoint]))

@@ -107,11 +107,31 @@ def test_blackout_information_goes_stale_and_lambda_returns_to_nominal_in_time()
     assert np.all(tr["lambda"][late] == 12.0)
 
 
+def flooder(n: int, at_s: float):
+    """An attacker no scenario may declare (source rates are bounded): n untrusted messages in one step."""
+    from cosim.v2x_sources import Declared, SourceKind
+    from v2x.messages import FrictionMethod, FrictionReport, MessageKind, Position
+    from v2x.sources import Outgoing
+
+    def build(config, ctx):
+        def due(t_s, sample):
+            if not at_s <= t_s < at_s + 0.04:
+                return []
+            report = FrictionReport(station_id=666, generation_time_s=t_s, position=Position(sample.x_m, sample.y_m),
+                                    lane_id="flood", mu=1.0, mu_sigma=0.01, method=FrictionMethod.DEVICE_FRICTION)
+            return [Outgoing("flooder", MessageKind.FRICTION, report, (sample.x_m, sample.y_m))] * n
+        return [due]
+
+    return SourceKind(lambda config: [Declared("flooder", MessageKind.FRICTION, "flood-key", trusted=False)], build)
+
+
 @pytest.mark.slow
-def test_a_burst_of_100000_messages_does_not_stall_the_loop_nor_touch_its_state():
+def test_a_burst_of_100000_messages_does_not_stall_the_loop_nor_touch_its_state(monkeypatch):
+    from cosim import v2x_sources
+
     clean = run("duration_s=3")
-    burst = "v2x.spoofers=[{s_range_m: [100, 200], rate_hz: 2000000, active_s: [1.0, 1.04]}]"  # one step of 100 000
-    flooded = run("duration_s=3", burst)
+    monkeypatch.setitem(v2x_sources.SOURCES, "flooder", flooder(100_000, 1.0))  # one step of 100 000
+    flooded = run("duration_s=3")
     sent = flooded.summary["v2x"]["sent"]
     assert sent["v2x_sent"] - clean.summary["v2x"]["sent"]["v2x_sent"] == 100_000
     assert sent["v2x_dropped"] == 100_000 - 64  # the per-source bound of one step, counted
@@ -148,3 +168,80 @@ def test_world_and_ego_that_disagree_on_v2x_fail_with_one_clear_error():
     finally:
         session.close()
         proc.wait(timeout=30)
+
+
+@pytest.mark.slow
+def test_a_world_process_killed_mid_run_is_reported_within_two_seconds():
+    """kill -9 of `cosim world`: the ego ends the episode with the cause, not after the 30 s timeout."""
+    import signal
+
+    from cosim.world import RemoteWorld
+    from v2x.sessions import open_session
+
+    long = ["duration_s=90", "controller.kind=mpc"]
+    proc, endpoint = spawn_world(str(WET), long)
+    session = open_session(connect=[endpoint])
+    killed_at = []
+
+    def kill_soon():  # once the world serves the episode (its token is up), a second into the run
+        while not list(session.liveliness().get("cosim/wet_curve-0/alive/world", timeout=1.0)):
+            time.sleep(0.1)
+        time.sleep(1.0)
+        killed_at.append(time.monotonic())
+        os.kill(proc.pid, signal.SIGKILL)
+
+    try:
+        sc = load_scenario(WET, long)
+        threading.Thread(target=kill_soon, daemon=True).start()
+        res = run_episode(sc, sc.episodes()[0], RemoteWorld(session))
+        ended = time.monotonic()
+    finally:
+        session.close()
+        proc.wait(timeout=30)
+    assert killed_at and res.error is not None and "the other process is gone" in res.error, res.error
+    assert ended - killed_at[0] < 2.0
+    assert 0 < len(res.trace["t"]) < 1801  # the partial trace is kept
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        kids += [int(c) for c in (task / "children").read_text().split()]
+    return kids
+
+
+@pytest.mark.slow
+def test_sigint_to_a_split_run_ends_both_processes_keeps_the_partial_run(tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "cosim.cli", "run", str(WET), "--split", "--out", str(out),
+           "--set", "duration_s=120", "--set", "controller.kind=mpc"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not _children(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    world = _children(proc.pid)
+    assert world, "the world process did not start"
+    from v2x.sessions import open_session
+
+    args = Path(f"/proc/{world[0]}/cmdline").read_text().split("\0")
+    watcher = open_session(connect=[args[args.index("--listen") + 1]])
+    try:  # the run is under way once the world serves the episode (its liveliness token is up)
+        while not list(watcher.liveliness().get("cosim/wet_curve-0/alive/world", timeout=1.0)):
+            assert time.monotonic() < deadline
+        time.sleep(1.0)
+    finally:
+        watcher.close()
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert time.monotonic() - sent < 2.0 + 0.5  # + the interpreter's own exit
+    assert proc.returncode == 130
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err and "partial run kept" in err, err
+    assert not Path(f"/proc/{world[0]}").exists() or "zombie" in Path(f"/proc/{world[0]}/status").read_text()
+    rows = (out / "trace.csv").read_text().splitlines()
+    assert 2 <= len(rows) < 2402  # header + the steps that ran (and x at the stop), not the whole 120 s
+    assert json.loads((out / "metrics.json").read_text())["episodes"][0]["error"].startswith("interrupted")

@@ -56,7 +56,7 @@ def test_barrier_errors():
 
 def test_garbage_on_the_bus_is_counted_and_the_loop_goes_on():
     config = BusConfig(run_id="garbage")
-    with EmbeddedBus(config, TWO) as bus:
+    with EmbeddedBus(config, TWO, two_sessions=True) as bus:  # a listening ego session, as in split mode
         rogue = open_session(connect=[bus.endpoint])
         try:
             rogue_pub = rogue.declare_publisher(data_key("garbage", MessageKind.FRICTION, "a"))
@@ -110,7 +110,7 @@ def test_raw_flood_from_a_rogue_peer_does_not_stall_or_leak():
     scenario = DemoScenario(seed=5, steps=40, bus=BusConfig(run_id="rawflood"))
     base = run_embedded(scenario)
     n = 100_000
-    with EmbeddedBus(scenario.bus, SOURCES) as bus:
+    with EmbeddedBus(scenario.bus, SOURCES, two_sessions=True) as bus:  # a listening ego session, as split mode's
         pub, ego = DemoPublisher(scenario, bus.publisher), DemoEgo(scenario, bus.subscriber)
         rogue = open_session(connect=[bus.endpoint])
         try:
@@ -179,3 +179,14 @@ def test_an_embedded_bus_with_more_sources_than_the_ego_takes_is_refused():
     many = {f"s{i}": MessageKind.FRICTION for i in range(3)}
     with pytest.raises(V2XError, match="max_sources=2"):
         EmbeddedBus(BusConfig(run_id="many", max_sources=2), many)
+
+
+def test_the_embedded_bus_opens_no_listener():
+    """Embedded mode: one session, no endpoint at all, so no other process can reach the run's keys."""
+    import os
+    import subprocess
+
+    with EmbeddedBus(BusConfig(run_id="closed"), TWO) as bus:
+        assert bus.endpoint is None
+        listening = subprocess.run(["ss", "-ltnup"], capture_output=True, text=True, check=True).stdout
+        assert f"pid={os.getpid()}," not in listening
