@@ -62,7 +62,7 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, session=None) -> EpisodeR
     controller = registry.build_controller(scenario)
     scheduler = registry.build_scheduler(scenario)
     road, link = registry.build_world(scenario, spec, session)
-    plant = Plant(scenario.params(), scenario.plant, episode_rng(spec))
+    plant = Plant(scenario.params(), scenario.plant, episode_rng(spec), getattr(road, "mu_at", None))
     n_preview = registry.preview_steps(scenario)
     rec = TraceRecorder(steps)
     controller.reset()
@@ -93,7 +93,7 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, session=None) -> EpisodeR
                            "delta": delta, **info, "lambda": lam, "kappa": sample.kappa,
                            "mu_true": sample.mu_true, **sample.extra, **scheduler.last_gains,
                            **(v2x.trace if v2x is not None else {})})
-            x = plant.step(x, delta, sample.kappa, sample.mu_true)
+            x = plant.step(x, delta, sample.kappa, sample.mu_true, sample.s_m)
             done = k + 1
             road.write_back(x)
             delta_prev, kappa_prev = delta, sample.kappa

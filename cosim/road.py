@@ -41,7 +41,8 @@ class Road(Protocol):
         """The route polyline (n x 2, m) for the map plot, or None for an analytic road."""
         ...
 
-    # SUMO-backed roads also have route_geometry() (the RouteGeometry V2X locates messages on)
+    # SUMO-backed roads also have route_geometry() (the RouteGeometry V2X locates messages on);
+    # local roads have mu_at(s_m), the true friction at a route position (the nonlinear plant's axles)
 
 
 class StraightRoad:
@@ -59,6 +60,10 @@ class StraightRoad:
 
     def preview(self, s_m: float, n: int) -> np.ndarray:
         return np.zeros(n)
+
+    def mu_at(self, s_m: float) -> float:
+        """True friction at route position s_m (the nonlinear plant's axles): constant here."""
+        return self.mu
 
     def write_back(self, x: np.ndarray) -> None:
         pass

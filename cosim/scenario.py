@@ -77,7 +77,9 @@ class PlantConfig(Strict):
 
     stiffness_scale: Positive = 1.0  # Case D: 0.8
     process_noise_std: tuple[NonNegative, NonNegative, NonNegative, NonNegative] = (0.0, 0.0, 0.0, 0.0)  # Case C
-    tyre: Literal["brush", "linear"] = "brush"
+    tyre: Literal["brush", "linear"] = "brush"  # the linear model's tyre (the nonlinear one is always brush)
+    model: Literal["linear", "nonlinear"] = "linear"  # nonlinear: controllers.single_track (RK4, brush tyres)
+    substeps: Annotated[int, Field(ge=1, le=64)] = 2  # RK4 sub-steps per dt of the nonlinear model
 
 
 class SacConfig(Strict):

@@ -279,6 +279,9 @@ class V2XWorldRoad:
     def preview(self, s_m: float, n: int):
         return self.road.preview(s_m, n)
 
+    def mu_at(self, s_m: float) -> float:
+        return self.road.mu_at(s_m)
+
     def write_back(self, x) -> None:
         self.road.write_back(x)
 

@@ -7,6 +7,8 @@ ego's lateral offset and heading error into SUMO (moveToXY).
 
 from __future__ import annotations
 
+from bisect import bisect_right
+
 import numpy as np
 
 from cosim.road import RoadSample
@@ -23,6 +25,8 @@ class SumoRoad:
         self.bridge = SumoBridge(config, dt_s, seed)
         self._ds_m = config.ego_speed_mps * dt_s
         self.last = None
+        self._lanes: tuple[list[float], list[str]] | None = None  # route lane starts and ids, for mu_at
+        self._frictions = None
 
     def start(self) -> None:
         self.last = self.bridge.start()
@@ -36,6 +40,15 @@ class SumoRoad:
 
     def preview(self, s_m: float, n: int) -> np.ndarray:
         return self.bridge.route.preview(s_m, n, self._ds_m)
+
+    def mu_at(self, s_m: float) -> float:
+        """True μ of the route lane at arc length s_m, as SUMO holds it now (the bridge's lane-friction view)."""
+        if self._lanes is None:
+            spans = self.bridge.route.lanes
+            self._lanes = ([span.s0_m for span in spans], [span.lane_id for span in spans])
+            self._frictions = self.bridge.lane_frictions()
+        starts, ids = self._lanes
+        return float(self._frictions[ids[max(bisect_right(starts, s_m) - 1, 0)]])
 
     def write_back(self, x: np.ndarray) -> None:
         self.bridge.set_lateral(float(x[0]), float(x[1]))
