@@ -84,7 +84,8 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, session=None) -> EpisodeR
             friction = v2x.friction_ahead if v2x is not None else None
             lam = scheduler.update(SchedulerInputs(
                 t_s=sample.t_s, x=x, delta_prev_rad=delta_prev, kappa_prev=kappa_prev, friction_ahead=friction,
-                weather=v2x.weather if v2x is not None else None, mu_true=sample.mu_true))
+                weather=v2x.weather if v2x is not None else None, mu_true=sample.mu_true,
+                v2x_silent_s=v2x.silent_s if v2x is not None else None))
             preview = road.preview(sample.s_m, n_preview)
             delta, info = controller.act(Observation(x=x, delta_prev_rad=delta_prev, kappa_preview=preview,
                                                      authority=lam,

@@ -36,7 +36,7 @@ class RsuSpec(_Strict):
     rate_hz: float = Field(2.0, gt=0, le=100)
     mu_noise_sigma: float = Field(0.05, ge=0, le=1)
     warn_below_mu: float | None = Field(None, gt=0)
-    validity_duration_s: float = Field(10.0, gt=0)
+    validity_duration_s: float = Field(600.0, gt=0, description="DENM validity (ETSI's default: 600 s)")
     key_seed: str | None = None  # None: "cosim-<name>"
 
 

@@ -208,6 +208,7 @@ class EgoV2XStatus:
     friction_ahead: FrictionAhead | None
     weather: WeatherNow | None
     trace: dict[str, float] = field(default_factory=dict)
+    silent_s: float | None = None  # since any source was last heard (accepted); None: never heard
 
 
 class EgoSideV2X:
@@ -243,7 +244,8 @@ class EgoSideV2X:
                  "v2x_rejected": rejected, "mu_est": est.mu if est else float("nan"),
                  "mu_est_age": est.age_s if est else float("nan"),
                  "mu_est_conf": est.confidence if est else float("nan")}
-        return EgoV2XStatus(friction, weather, trace)
+        heard = self.world.last_heard_s
+        return EgoV2XStatus(friction, weather, trace, None if heard is None else max(t_s - heard, 0.0))
 
     def summary(self) -> dict[str, Any]:
         return {"receiver": dict(sorted(self.verifier.counts.items()))}

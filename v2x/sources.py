@@ -114,7 +114,7 @@ class RoadsideUnitConfig(BaseModel):
     watched: tuple[WatchedLane, ...] = Field(min_length=1)
     mu_noise_sigma: float = Field(0.05, ge=0.0, le=1.0, description="std dev of the RSU's friction measurement")
     warn_below_mu: float | None = Field(None, gt=0.0, description="only warn below this mu; None: always report")
-    validity_duration_s: float = Field(10.0, gt=0.0, le=86_400.0)
+    validity_duration_s: float = Field(600.0, gt=0.0, le=86_400.0, description="DENM validity (ETSI's default)")
     phase_s: float = Field(0.0, ge=0.0)
 
     @model_validator(mode="after")

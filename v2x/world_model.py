@@ -11,6 +11,19 @@ each bin by inverse variance and returns the *lowest* bin value within the previ
 repeating itself, hence one observation per sender and bin). Taking the minimum over bins is
 deliberately conservative: with noisy single reports it is biased low, which only moves authority
 toward the MPC.
+
+A surface report describes a place, not a moment. It stays tied to its route bin for its
+validity: a DENM's own ``validity_duration_s`` (the sender's; ETSI EN 302 637-3 defaults
+validityDuration to 600 s), a vehicle's friction report ``friction_report_max_age_s`` (600 s
+by default: minutes, like a DENM). Meanwhile the surface may change, so the report's
+uncertainty grows with its age as a random walk of the friction,
+
+    sigma_i(age)^2 = max(sigma_i, sigma_floor)^2 + q^2 age,   q = ``mu_drift_per_sqrt_s``,
+
+which lowers the fused confidence with age and lets newer reports outweigh older ones.
+A hazard ahead therefore stays ahead, with a fading confidence, until the ego has passed
+its bin (``friction_ahead`` looks from the ego's bin on) or its validity ends; no
+reception (a blackout) is needed for that.
 """
 
 from __future__ import annotations
@@ -37,7 +50,11 @@ class WorldModelConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     bin_size_m: float = Field(10.0, gt=0.0, description="length of one friction bin along the route")
-    friction_report_max_age_s: float = Field(5.0, gt=0.0, description="how long a vehicle report counts")
+    friction_report_max_age_s: float = Field(
+        600.0, gt=0.0, description="validity of a vehicle's friction report (s): it stays tied to its place this long")
+    mu_drift_per_sqrt_s: float = Field(
+        0.1 / math.sqrt(60.0), ge=0.0,
+        description="q: a report's sigma grows as sqrt(sigma^2 + q^2 age); default +0.1 in quadrature per minute")
     sigma_floor: float = Field(0.01, gt=0.0, description="lowest sigma used in fusion weights")
     max_observers_per_bin: int = Field(32, ge=1, description="observations kept per bin (oldest evicted)")
     max_event_bins: int = Field(500, ge=1, description="bins one warning may cover (caps event_length_m)")
@@ -114,6 +131,7 @@ class WorldModel:
         self._bins: dict[int, dict[tuple[str, int], _Obs]] = {}
         self._weather: dict[str, WeatherBroadcast] = {}
         self._last_seen: dict[str, float] = {}
+        self._last_heard_s: float | None = None
         self._ingested = 0
         self.unmapped = 0
         """Messages whose position did not map onto the route."""
@@ -123,9 +141,16 @@ class WorldModel:
         """Sender name -> receiver time of its last accepted message."""
         return dict(self._last_seen)
 
+    @property
+    def last_heard_s(self) -> float | None:
+        """Receiver time of the newest accepted message from any sender; None if none ever was."""
+        return self._last_heard_s
+
     def ingest(self, message: VerifiedMessage, now_s: float) -> bool:
         """Fold one accepted message in; False if it could not be placed on the route."""
         self._last_seen[message.sender] = now_s
+        if self._last_heard_s is None or now_s > self._last_heard_s:
+            self._last_heard_s = now_s
         self._ingested += 1
         if self._ingested % self.config.prune_every == 0:
             self.prune(now_s)
@@ -193,7 +218,9 @@ class WorldModel:
         fresh = [o for o in cell.values() if o.expires_s >= now_s]
         if not fresh:
             return math.nan, math.inf, math.inf, 0, ()
-        weights = [0.0 if o.sigma == math.inf else 1.0 / max(o.sigma, self.config.sigma_floor) ** 2 for o in fresh]
+        floor, q2 = self.config.sigma_floor, self.config.mu_drift_per_sqrt_s**2
+        weights = [0.0 if o.sigma == math.inf else 1.0 / (max(o.sigma, floor) ** 2 + q2 * max(now_s - o.time_s, 0.0))
+                   for o in fresh]
         total = sum(weights)
         if total > 0.0:
             mu = sum(w * o.mu for w, o in zip(weights, fresh, strict=True)) / total

@@ -3,6 +3,8 @@
 lambda_k = clip(lambda_nom * min_i g_i(signal_i), lambda_min, lambda_nom), then
 rate-limited (DESIGN.md). Every g_i is monotone and <= 1: information can only
 move authority toward the MPC; no, stale or rejected information gives g = 1.
+Losing every V2X source after hazards were reported lowers lambda to a degraded
+value (`signals.LinkLossSignal`); a road where V2X never spoke keeps it nominal.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ class SchedulerInputs:
     friction_ahead: FrictionAhead | None = None
     weather: WeatherNow | None = None
     mu_true: float | None = None  # only the oracle may read it
+    v2x_silent_s: float | None = None  # time since any V2X source was last heard (accepted); None: never heard
 
 
 class Scheduler(Protocol):

@@ -7,7 +7,7 @@ import math
 from pydantic import Field, model_validator
 
 from controllers.params import Params
-from controllers.schedulers.base import FrictionAhead, WeatherNow
+from controllers.schedulers.base import FrictionAhead, SchedulerInputs, WeatherNow
 
 
 def ramp_down(value: float, full: float, zero: float) -> float:
@@ -47,7 +47,10 @@ class FrictionSignal(Params):
 
     mu_ok: float = Field(0.7, ge=0, le=1.2)
     mu_bad: float = Field(0.3, ge=0, le=1.2)
-    max_age_s: float = Field(2.0, gt=0)  # older reports are stale: g = 1
+    # a surface report describes a place: it counts for minutes (the world model's validity,
+    # v2x.world_model.friction_report_max_age_s and the DENM's), its weight fading linearly to 0
+    # at max_age_s on top of the confidence the world model lowers with age; older: g = 1
+    max_age_s: float = Field(600.0, gt=0)
     weather_max_age_s: float = Field(30.0, gt=0)
     surface_gain: dict[str, float] = Field(default_factory=lambda: dict(SURFACE_GAIN))
 
@@ -77,3 +80,41 @@ class FrictionSignal(Params):
     def oracle_gain(self, mu_true: float | None) -> float:
         """The true friction under the ego with full confidence: an upper bound for the V2X signal."""
         return self.friction_gain(None if mu_true is None else FrictionAhead(mu_true, 0.0, 1.0))
+
+
+class LinkLossSignal(Params):
+    """Every V2X source silent after hazards were reported: lambda falls to lambda_degraded.
+
+    A hazard is a report that lowered authority (friction or weather gain < 1) while the link
+    was up; it is remembered for memory_s after its last report. The link is lost when no
+    source has been heard for after_s. Then g = min(1, lambda_degraded / lambda_nom): never
+    more authority than the other signals allow. No hazard, or V2X that never spoke: g = 1.
+    """
+
+    after_s: float = Field(2.0, gt=0)  # every source silent this long: the link is lost
+    lambda_degraded: float = Field(1.0, ge=0)  # lambda while blind after hazards (alpha = 0.5)
+    memory_s: float = Field(600.0, gt=0)  # a hazard counts this long after it was last reported
+
+
+class LinkLossMonitor:
+    """The state of `LinkLossSignal` over an episode: when a hazard was last reported."""
+
+    def __init__(self, signal: LinkLossSignal, friction: FrictionSignal, lambda_nom: float) -> None:
+        self.signal, self.friction = signal, friction
+        self._degraded = 1.0 if lambda_nom <= 0 else min(1.0, signal.lambda_degraded / lambda_nom)
+        self.reset()
+
+    def reset(self) -> None:
+        self._hazard_t_s: float | None = None
+
+    def gain(self, inputs: SchedulerInputs) -> float:
+        silent = inputs.v2x_silent_s
+        if silent is None or not math.isfinite(silent):
+            return 1.0  # never heard: nothing was reported, nothing is lost
+        if silent < self.signal.after_s:
+            if self.friction.gain(inputs.friction_ahead, inputs.weather) < 1.0:
+                self._hazard_t_s = inputs.t_s
+            return 1.0
+        if self._hazard_t_s is not None and inputs.t_s - self._hazard_t_s <= self.signal.memory_s:
+            return self._degraded
+        return 1.0

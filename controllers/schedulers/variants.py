@@ -1,8 +1,9 @@
 """The scheduler variants of the ablation, their configuration, and one factory.
 
 fixed: lambda_nom always (the paper). state: the SAC training box. v2x: friction
-ahead and weather over V2X. residual: the Kalman NIS monitor. all: the three
-together. oracle: the state signal and the true friction under the ego with full
+ahead and weather over V2X, and the loss of every V2X source after hazards were
+reported (link). residual: the Kalman NIS monitor. all: the three together.
+oracle: the state signal and the true friction under the ego with full
 confidence (an upper bound for what V2X can tell).
 """
 
@@ -15,15 +16,15 @@ from pydantic import Field, field_validator
 from controllers.schedulers.base import FixedScheduler, Scheduler, SchedulerInputs
 from controllers.schedulers.residual import KalmanResidual, ResidualSignal
 from controllers.schedulers.scheduled import GainScheduler, Shaping
-from controllers.schedulers.signals import FrictionSignal, StateSignal
+from controllers.schedulers.signals import FrictionSignal, LinkLossMonitor, LinkLossSignal, StateSignal
 from controllers.vehicle import DiscreteModel
 
 VARIANTS: dict[str, tuple[str, ...]] = {
     "fixed": (),
     "state": ("state",),
-    "v2x": ("v2x",),
+    "v2x": ("v2x", "link"),
     "residual": ("residual",),
-    "all": ("state", "v2x", "residual"),
+    "all": ("state", "v2x", "residual", "link"),
     "oracle": ("state", "oracle"),
 }
 
@@ -36,6 +37,7 @@ class SchedulerConfig(Shaping):
     state: StateSignal = StateSignal()
     friction: FrictionSignal = FrictionSignal()
     residual: ResidualSignal = ResidualSignal()
+    link_loss: LinkLossSignal = LinkLossSignal()
 
     @field_validator("kind")
     @classmethod
@@ -62,4 +64,8 @@ def build_scheduler(config: SchedulerConfig, model: DiscreteModel, dt_s: float) 
             monitor = KalmanResidual(model, config.residual)
             gains["residual"] = lambda i, m=monitor: m.gain(m.update(i.x, i.delta_prev_rad, i.kappa_prev))
             hooks.append(monitor.reset)
+        elif signal == "link":
+            link = LinkLossMonitor(config.link_loss, config.friction, config.lambda_nom)
+            gains["link"] = link.gain
+            hooks.append(link.reset)
     return GainScheduler(config.kind, config, dt_s, gains, hooks)

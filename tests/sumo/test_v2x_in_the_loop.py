@@ -95,16 +95,42 @@ def test_spoofed_dry_road_messages_are_rejected_and_change_nothing():
     assert spoofed.metrics == clean.metrics
 
 
-def test_blackout_information_goes_stale_and_lambda_returns_to_nominal_in_time():
+def test_a_blackout_keeps_the_reported_curve_ahead_and_lambda_below_nominal():
+    """Links down 6-16 s while the wet curve (reached at t = 14 s) lies ahead: what was reported stays
+    tied to the curve, its confidence fading with age, and lambda does not return to nominal."""
     sc = load_scenario(WET, [*SHORT, "scheduler.kind=v2x", "v2x.weather_service=null",
                              "v2x.channel.outages=[{t_start_s: 6.0, t_end_s: 16.0}]"])
     tr = run_episode(sc, sc.episodes()[0]).trace
     assert np.nanmin(tr["lambda"][tr["t"] < 6.0]) < 12.0  # the wet curve ahead was reported before the blackout
-    assert np.all(tr["v2x_delivered"][(tr["t"] > 6.1) & (tr["t"] < 15.9)] == 0)
-    # reports expire after max_age_s; lambda then climbs back within recovery_time_s
-    limit = 6.0 + sc.scheduler.friction.max_age_s + sc.scheduler.recovery_time_s + 0.1
-    late = np.isfinite(tr["lambda"]) & (tr["t"] > limit)
-    assert np.all(tr["lambda"][late] == 12.0)
+    blackout = (tr["t"] > 6.1) & (tr["t"] < 15.9)
+    assert np.all(tr["v2x_delivered"][blackout] == 0)
+    assert np.all(np.isfinite(tr["mu_est"][blackout]))  # still known ...
+    assert np.all(np.diff(tr["mu_est_age"][blackout]) > 0)  # ... ageing ...
+    assert np.all(np.diff(tr["mu_est_conf"][blackout]) <= 0)  # ... with a fading confidence
+    assert np.nanmax(tr["lambda"][blackout]) < 12.0
+    # a hazard was reported, then every source fell silent: the degraded lambda once the link counts as lost
+    lost = blackout & (tr["t"] > 6.0 + sc.scheduler.link_loss.after_s + sc.scheduler.down_time_s + 0.05)
+    assert lost.sum() > 100 and np.all(tr["lambda"][lost] <= sc.scheduler.link_loss.lambda_degraded + 1e-9)
+
+
+def test_losing_every_source_after_the_iced_bend_was_passed_gives_the_degraded_lambda():
+    """blackout.yaml with the links down from 15 s to the end: once the iced bend is behind the ego
+    (s > 1001 m, t > 40.1 s) nothing is reported ahead, and lambda is the degraded one, not nominal."""
+    sc = load_scenario(ROOT / "scenarios" / "blackout.yaml",
+                       ["scheduler.kind=v2x", "v2x.channel.outages=[{t_start_s: 15.0, t_end_s: 60.0}]"])
+    tr = run_episode(sc, sc.episodes()[0]).trace
+    passed = np.isfinite(tr["lambda"]) & (tr["s"] > 1010.0)
+    assert passed.sum() > 100
+    assert np.all(tr["g_v2x"][passed] == 1.0)  # no hazard ahead any more
+    np.testing.assert_allclose(tr["lambda"][passed], sc.scheduler.link_loss.lambda_degraded)
+
+
+def test_where_v2x_never_spoke_lambda_stays_nominal():
+    sc = load_scenario(WET, [*SHORT, "scheduler.kind=v2x", "v2x.weather_service=null", "v2x.vehicles=null",
+                             "v2x.rsus=[]"])
+    tr = run_episode(sc, sc.episodes()[0]).trace
+    assert np.all(tr["v2x_accepted"][np.isfinite(tr["lambda"])] == 0)
+    assert np.all(tr["lambda"][np.isfinite(tr["lambda"])] == 12.0)
 
 
 @pytest.mark.slow

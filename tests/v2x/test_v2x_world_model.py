@@ -46,7 +46,8 @@ def test_min_within_preview_with_age_and_confidence():
     assert est is not None
     assert est.mu == 0.3 and est.s_m == 120.0 and est.distance_ahead_m == 70.0
     assert est.age_s == pytest.approx(0.5) and est.n_observations == 1 and est.senders == ("vehicles",)
-    assert est.confidence == pytest.approx(confidence_from_sigma(0.1))
+    q = wm.config.mu_drift_per_sqrt_s  # the report's sigma grows with its age (0.5 s)
+    assert est.confidence == pytest.approx(confidence_from_sigma(math.sqrt(0.1**2 + q**2 * 0.5)))
     assert wm.friction_ahead(0.0, 40.0, 1.0) is None  # nothing in [0, 40]
 
 
