@@ -1,8 +1,10 @@
 # A V2X blackout over the critical section: the icy_curve road and sources, but every link
 # is down from t = 15 s to t = 35 s, while the ego approaches and drives the iced R = 200 m
-# bend (reached at t ~ 22.5 s). What the ego knew goes stale (friction reports after
-# scheduler.friction.max_age_s = 2 s), the V2X signal then gives the nominal lambda, and the
-# state and residual monitors are what is left. After the blackout, fresh reports count again.
+# bend (reached at t ~ 22.5 s). What the ego knew stays tied to the bend: surface reports
+# keep their route position for minutes (DENM validity, v2x.world_model.friction_report_max_age_s),
+# their confidence fading with age, until the ego has passed them; and losing every source after
+# hazards were reported sets scheduler.link_loss.lambda_degraded. After the blackout, fresh
+# reports count again.
 name: blackout
 seed: 0
 duration_s: 50.0
