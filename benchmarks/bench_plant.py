@@ -4,7 +4,8 @@ Times `Plant.step` (the engine's call, numpy state in and out) over the states a
 commands of the nominal MPC episode, straight road and a curve, for the linear plant
 and the nonlinear one at 1, 2 (default) and 4 RK4 sub-steps, plus the bare
 `SingleTrack.step` on floats. Each variant: `repeats` passes of 400 steps, the cost per
-step of each pass; the table gives best and median. Then the whole nominal episode
+step of each pass in wall time and in the thread's CPU time (which leaves out the time
+other processes of a shared machine hold the core); the table gives best and median. Then the whole nominal episode
 (`run_episode` step loop) on both plants. Run: `python benchmarks/bench_plant.py`.
 """
 
@@ -31,15 +32,18 @@ def nominal_inputs() -> tuple[np.ndarray, np.ndarray]:
     return xs, trace["delta"][:-1]
 
 
-def per_step_us(fn, xs: np.ndarray, deltas: np.ndarray, repeats: int) -> list[float]:
-    out = []
+def per_step_us(fn, xs: np.ndarray, deltas: np.ndarray, repeats: int) -> tuple[list[float], list[float]]:
+    """(wall, thread CPU) µs per step of each pass; CPU time leaves out the waits of a shared machine."""
+    wall, cpu = [], []
     rows = [(x, float(d)) for x, d in zip(xs, deltas, strict=True)]
     for _ in range(repeats):
-        t0 = time.perf_counter_ns()
+        t0, c0 = time.perf_counter_ns(), time.thread_time_ns()
         for x, d in rows:
             fn(x, d)
-        out.append((time.perf_counter_ns() - t0) / 1e3 / len(rows))
-    return out
+        c1, t1 = time.thread_time_ns(), time.perf_counter_ns()
+        wall.append((t1 - t0) / 1e3 / len(rows))
+        cpu.append((c1 - c0) / 1e3 / len(rows))
+    return wall, cpu
 
 
 def main(repeats: int = 30) -> None:
@@ -59,12 +63,12 @@ def main(repeats: int = 30) -> None:
     variants["bare SingleTrack.step (floats, 2 sub-steps)"] = lambda x, d: bare.step(
         (float(x[0]), float(x[1]), float(x[2]), float(x[3])), d, 1 / 60, 0.6, 0.6)
     results = {name: per_step_us(fn, xs, deltas, repeats) for name, fn in variants.items()}
-    base = statistics.median(results["linear, straight (baseline)"])
-    print("| plant step | best µs | median µs | × linear (median) |")
-    print("|---|---|---|---|")
-    for name, t in results.items():
-        med = statistics.median(t)
-        print(f"| {name} | {min(t):.2f} | {med:.2f} | {med / base:.1f} |")
+    base_wall, base_cpu = (statistics.median(t) for t in results["linear, straight (baseline)"])
+    print("| plant step | wall best µs | wall median µs | CPU median µs | × linear (CPU median) |")
+    print("|---|---|---|---|---|")
+    for name, (wall, cpu) in results.items():
+        print(f"| {name} | {min(wall):.2f} | {statistics.median(wall):.2f} | {statistics.median(cpu):.2f} | "
+              f"{statistics.median(cpu) / base_cpu:.1f} |")
     loops = {}
     for model in ("linear", "nonlinear"):
         scenario = validate_scenario({"name": "bench", "plant": {"model": model}})
