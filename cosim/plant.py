@@ -7,7 +7,8 @@ w_k ~ N(0, diag(sigma^2)) the process noise of the paper's Case C.
 
 `plant.model: nonlinear` steps `controllers.single_track` instead (brush axles saturating at
 mu F_z, full slip kinematics, road-frame kinematics, RK4 sub-steps), with the friction of the
-lane under each axle, mu_f = mu(s + l_f) and mu_r = mu(s - l_r), from the road's `mu_at`.
+lane under each axle, mu_f = mu(s + l_f) and mu_r = mu(s - l_r), from the road's `mu_at`;
+a road without it (split mode's remote road) gives both axles the friction under the ego.
 """
 
 from __future__ import annotations

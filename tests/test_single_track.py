@@ -165,3 +165,11 @@ def test_engine_plant_nonlinear_uses_the_road_friction_under_each_axle():
 
 def test_linear_stays_the_default_plant():
     assert PlantConfig().model == "linear"
+
+
+@pytest.mark.parametrize(("field", "value"), [("model", "quadratic"), ("substeps", 0)])
+def test_a_bad_plant_model_field_is_one_error_line_naming_it(field, value):
+    from cosim.errors import CosimError
+
+    with pytest.raises(CosimError, match=rf"field plant\.{field}"):
+        validate_scenario({"name": "n", "plant": {field: value}})
