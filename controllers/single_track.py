@@ -33,7 +33,7 @@ and the axle frictions are held (zero-order hold) and the state is integrated wi
 ``substeps`` classical RK4 steps of h = dt / substeps. The arc length s is not a state
 here: the route position is the road's (the ego moves along it at v_x); s' enters only
 through kappa s' in e_psi'. Plain floats and `math` throughout: one 0.05 s step with two
-sub-steps costs a few microseconds (benchmarks/bench_plant.py).
+sub-steps costs about 10 µs of CPU (benchmarks/bench_plant.py).
 """
 
 from __future__ import annotations

@@ -20,6 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from controllers.mpc import MpcConfig
 from controllers.pid import PidGains
 from controllers.schedulers.variants import SchedulerConfig
+from controllers.single_track import DEFAULT_SUBSTEPS
 from controllers.vehicle import VehicleParams
 from cosim.errors import CosimError
 from cosim.sumo.config import SumoRoadConfig
@@ -79,7 +80,7 @@ class PlantConfig(Strict):
     process_noise_std: tuple[NonNegative, NonNegative, NonNegative, NonNegative] = (0.0, 0.0, 0.0, 0.0)  # Case C
     tyre: Literal["brush", "linear"] = "brush"  # the linear model's tyre (the nonlinear one is always brush)
     model: Literal["linear", "nonlinear"] = "linear"  # nonlinear: controllers.single_track (RK4, brush tyres)
-    substeps: Annotated[int, Field(ge=1, le=64)] = 2  # RK4 sub-steps per dt of the nonlinear model
+    substeps: Annotated[int, Field(ge=1, le=64)] = DEFAULT_SUBSTEPS  # RK4 sub-steps per dt of the nonlinear model
 
 
 class SacConfig(Strict):

@@ -173,3 +173,11 @@ def test_a_bad_plant_model_field_is_one_error_line_naming_it(field, value):
 
     with pytest.raises(CosimError, match=rf"field plant\.{field}"):
         validate_scenario({"name": "n", "plant": {field: value}})
+
+
+def test_the_nonlinear_episode_is_deterministic():
+    scenario = validate_scenario({"name": "n", "plant": {"model": "nonlinear"}, "controller": {"kind": "hybrid"}})
+    a, b = (run_episode(scenario, scenario.episodes()[0]).trace for _ in range(2))
+    assert a.keys() == b.keys()
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
