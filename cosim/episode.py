@@ -88,7 +88,6 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, world: WorldFactory = emb
     steps = scenario.n_steps
     controller = build_controller(scenario)
     scheduler = build_scheduler(scenario.scheduler, discrete_model(scenario.params()))
-    plant = Plant(scenario.params(), scenario.plant, episode_rng(spec))
     n_preview = CONTROLLERS[scenario.controller.kind].preview(scenario.controller)
     rec = TraceRecorder(steps)
     controller.reset()
@@ -103,6 +102,7 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, world: WorldFactory = emb
         with contextlib.ExitStack() as stack:
             env = world(scenario, spec, stack)
             road, v2x = env.road, env.v2x
+            plant = Plant(scenario.params(), scenario.plant, episode_rng(spec), getattr(road, "mu_at", None))
             try:
                 t_loop = time.perf_counter()
                 for k in range(steps):
@@ -112,7 +112,7 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, world: WorldFactory = emb
                     lam = scheduler.update(SchedulerInputs(
                         t_s=sample.t_s, x=x, delta_prev_rad=delta_prev, kappa_prev=kappa_prev,
                         friction_ahead=friction, weather=status.weather if status is not None else None,
-                        mu_true=sample.mu_true))
+                        mu_true=sample.mu_true, v2x_silent_s=status.silent_s if status is not None else None))
                     preview = road.preview(sample.s_m, n_preview)
                     delta, info = controller.act(Observation(
                         x=x, delta_prev_rad=delta_prev, kappa_preview=preview, lam=lam,
@@ -125,7 +125,7 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, world: WorldFactory = emb
                     if len(row) != N_OWN_COLUMNS + len(info) + len(extra) + len(gains) + len(v2x_cols):
                         raise column_clash(dict.fromkeys(OWN_COLUMNS), info, extra, gains, v2x_cols)
                     rec.record(k, row)
-                    x = plant.step(x, delta, sample.kappa, sample.mu_true)
+                    x = plant.step(x, delta, sample.kappa, sample.mu_true, sample.s_m)
                     done = k + 1
                     road.write_back(x)
                     delta_prev, kappa_prev = delta, sample.kappa

@@ -47,7 +47,8 @@ class Road(Protocol):
         ...
 
     # roads with a route (RoadConfig.has_route) also have route_geometry(), the RouteGeometry V2X
-    # locates messages on
+    # locates messages on; local roads have mu_at(s_m), the true friction at a route position (the
+    # nonlinear plant's axles)
 
 
 class RoadLifetime:
@@ -80,6 +81,10 @@ class StraightRoad(RoadLifetime):
 
     def preview(self, s_m: float, n: int) -> np.ndarray:
         return np.zeros(n)
+
+    def mu_at(self, s_m: float) -> float:
+        """True friction at route position s_m (the nonlinear plant's axles): constant here."""
+        return self.mu
 
     def write_back(self, x: np.ndarray) -> None:
         pass

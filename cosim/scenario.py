@@ -24,6 +24,7 @@ from pydantic import Field, ValidationError, model_validator
 from controllers.kinds import ControllerConfig
 from controllers.params import Params
 from controllers.schedulers.variants import SchedulerConfig
+from controllers.single_track import DEFAULT_SUBSTEPS
 from controllers.vehicle import VehicleParams
 from cosim.errors import CosimError
 from cosim.sumo.config import SumoRoadConfig
@@ -98,7 +99,9 @@ class PlantConfig(Params):
 
     stiffness_scale: Annotated[float, Field(gt=0, le=10.0)] = 1.0  # Case D: 0.8
     process_noise_std: tuple[NoiseStd, NoiseStd, NoiseStd, NoiseStd] = (0.0, 0.0, 0.0, 0.0)  # Case C
-    tyre: Literal["brush", "linear"] = "brush"
+    tyre: Literal["brush", "linear"] = "brush"  # the linear model's tyre (the nonlinear one is always brush)
+    model: Literal["linear", "nonlinear"] = "linear"  # nonlinear: controllers.single_track (RK4, brush tyres)
+    substeps: Annotated[int, Field(ge=1, le=64)] = DEFAULT_SUBSTEPS  # RK4 sub-steps per dt of the nonlinear model
 
 
 class OutputsConfig(Params):

@@ -1,8 +1,10 @@
-"""The architecture change kept behaviour: the main job's trace, column by column, as the code before it wrote it.
+"""Behaviour is kept: the main job's trace, column by column, as the reference commit wrote it.
 
-The references hold a SHA-256 per trace column of `cosim run` on wet_curve and spoofed at commit
-d3c9721 (before the change); every one of those columns must still be byte-identical (columns added
-since, such as the solver-failure flags, are new and not in the reference).
+The references hold a SHA-256 per trace column of `cosim run` on wet_curve and spoofed. They were
+first made at d3c9721, before the architecture change (issue 10), which passed against them
+unchanged (at 692c7ff). Surface reports that outlive a blackout (issue 13) changed what the ego
+knows, so they were made again after that merge; "source" in each file says when. A column added
+later (a new flag) is not in a reference; every column that is must stay byte-identical.
 """
 
 from __future__ import annotations

@@ -30,6 +30,7 @@ BUNDLED = sorted(p for p in (ROOT / "scenarios").rglob("*.yaml") if p.name != "s
 # (class, field): why no run here reads it
 ONLY_IN_ANOTHER_MODE = {
     ("SumoRoadConfig", "gui"): "read by the bridge's launch only when sumo-gui is asked for (needs a display)",
+    ("LinkLossSignal", "memory_s"): "read once the link is lost after a hazard (the blackout tests, 40 s in)",
 }
 DISCRIMINATORS = {"kind"}  # a union's tag: pydantic reads it to pick the class, the engine never needs to
 
@@ -107,6 +108,7 @@ def test_every_scenario_field_is_read(reads, tmp_path):
     runs += [short(wet, **{"controller.mpc.solver": "osqp", "controller.mpc.osqp": "defaults",
                            "road.traffic.warmup_s": 1.0, "road.weather": WEATHER, "v2x.channel.outages": OUTAGE,
                            "v2x.channel.latency_kind": kind}) for kind in ("exponential", "uniform")]
+    runs += [short(wet, **{"plant.model": "nonlinear", "plant.substeps": 3})]
     runs += [validate_scenario({**yaml.safe_load((ROOT / "scenarios/paper/nominal.yaml").read_text()),
                                 "steps": None, "duration_s": 1.0})]
     start()  # validation reads every field: only what the engine reads from here on counts

@@ -1,8 +1,9 @@
 """The scheduler variants of the ablation, their configuration, and one factory.
 
 fixed: lam_nom always (the paper). state: the SAC training box. v2x: friction
-ahead and weather over V2X. residual: the Kalman NIS monitor. all: the three
-together. oracle: the state signal and the true friction under the ego with full
+ahead and weather over V2X, and the loss of every V2X source after hazards were
+reported (link). residual: the Kalman NIS monitor. all: the three together.
+oracle: the state signal and the true friction under the ego with full
 confidence (an upper bound for what V2X can tell).
 
 Two plain mappings are the extension points: ``SIGNALS`` (signal name -> how to build
@@ -20,7 +21,7 @@ from pydantic import field_validator
 from controllers.schedulers.base import FixedScheduler, Scheduler, SchedulerInputs
 from controllers.schedulers.residual import KalmanResidual, ResidualSignal
 from controllers.schedulers.scheduled import GainScheduler, Shaping
-from controllers.schedulers.signals import FrictionSignal, StateSignal
+from controllers.schedulers.signals import FrictionSignal, LinkLossMonitor, LinkLossSignal, StateSignal
 from controllers.vehicle import DiscreteModel
 
 
@@ -31,6 +32,7 @@ class SchedulerConfig(Shaping):
     state: StateSignal = StateSignal()
     friction: FrictionSignal = FrictionSignal()
     residual: ResidualSignal = ResidualSignal()
+    link_loss: LinkLossSignal = LinkLossSignal()
 
     @field_validator("kind")
     @classmethod
@@ -65,19 +67,25 @@ def _residual(config: SchedulerConfig, model: DiscreteModel) -> Signal:
     return Signal(monitor.of, monitor.reset)
 
 
+def _link(config: SchedulerConfig, model: DiscreteModel) -> Signal:
+    monitor = LinkLossMonitor(config.link_loss, config.friction, config.lam_nom)
+    return Signal(monitor.gain, monitor.reset)
+
+
 SIGNALS: dict[str, Callable[[SchedulerConfig, DiscreteModel], Signal]] = {
     "state": _state,
     "v2x": _v2x,
     "oracle": _oracle,
     "residual": _residual,
+    "link": _link,
 }
 
 VARIANTS: dict[str, tuple[str, ...]] = {
     "fixed": (),
     "state": ("state",),
-    "v2x": ("v2x",),
+    "v2x": ("v2x", "link"),
     "residual": ("residual",),
-    "all": ("state", "v2x", "residual"),
+    "all": ("state", "v2x", "residual", "link"),
     "oracle": ("state", "oracle"),
 }
 

@@ -12,6 +12,7 @@ sample's trace columns, and a column two sources both write is an error.
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from collections.abc import Callable, Mapping
 
 import numpy as np
@@ -34,6 +35,8 @@ class SumoRoad(RoadLifetime):
         self._ds_m = speed_mps * dt_s
         self._listeners: list[StepListener] = []
         self._last: EgoSample | None = None
+        self._lanes: tuple[list[float], list[str]] | None = None  # route lane starts and ids, for mu_at
+        self._frictions: Mapping[str, float] | None = None
 
     def add_step_listener(self, listener: StepListener) -> None:
         """Call ``listener(k, sample)`` at every advance, after SUMO's step; its columns join the sample's."""
@@ -57,6 +60,15 @@ class SumoRoad(RoadLifetime):
 
     def preview(self, s_m: float, n: int) -> np.ndarray:
         return self.bridge.route.preview(s_m, n, self._ds_m)
+
+    def mu_at(self, s_m: float) -> float:
+        """True μ of the route lane at arc length s_m, as SUMO holds it now (the bridge's lane-friction view)."""
+        if self._lanes is None:
+            spans = self.bridge.route.lanes
+            self._lanes = ([span.s0_m for span in spans], [span.lane_id for span in spans])
+            self._frictions = self.bridge.lane_frictions()
+        starts, ids = self._lanes
+        return float(self._frictions[ids[max(bisect_right(starts, s_m) - 1, 0)]])
 
     def write_back(self, x: np.ndarray) -> None:
         self.bridge.set_lateral(float(x[0]), float(x[1]))
