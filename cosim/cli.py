@@ -48,6 +48,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from cosim.episode import run_episode
     from cosim.runs import default_run_dir, metrics_table, write_run
     from cosim.scenario import load_scenario
+    from cosim.sumo.config import bind_run_folder
 
     overrides = [*args.set, "road.gui=true"] if args.gui else args.set
     scenario = load_scenario(args.scenario, overrides)
@@ -58,6 +59,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if (args.split or args.connect) and scenario.road.kind != "sumo":
         raise CosimError(f"{args.scenario}: split mode needs a SUMO road (road.kind: sumo), got {scenario.road.kind!r}")
     out = Path(args.out) if args.out else default_run_dir(scenario)
+    scenario = bind_run_folder(scenario, out)  # SUMO's own outputs (road.sumo_outputs) go into the run folder
     results = []
     specs = scenario.episodes()
     with world_session(args, overrides) as session:

@@ -71,7 +71,7 @@ def _straight(scenario, spec) -> Road:
 def _sumo(scenario, spec) -> Road:
     from cosim.sumo.road import SumoRoad
 
-    return SumoRoad(scenario.road, scenario.dt_s, spec.seed)
+    return SumoRoad(scenario.road, scenario.dt_s, spec.seed, episode=spec.index)
 
 
 ROADS: dict[str, Callable[..., Road]] = {

@@ -197,12 +197,13 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
     data.setdefault("name", path.stem)
     for item in overrides:
         apply_override(data, item)
-    return validate_scenario(data, source=str(path))
+    return validate_scenario(data, source=str(path), base_dir=path.parent)
 
 
-def validate_scenario(data: dict[str, Any], source: str = "scenario") -> Scenario:
+def validate_scenario(data: dict[str, Any], source: str = "scenario", base_dir: Path | None = None) -> Scenario:
+    """Validate ``data``; relative file paths in it resolve against ``base_dir`` (the scenario's folder)."""
     try:
-        return Scenario.model_validate(data)
+        return Scenario.model_validate(data, context={"base_dir": base_dir} if base_dir is not None else None)
     except ValidationError as exc:
         raise CosimError(f"{source}: {describe_error(exc)}") from None
 

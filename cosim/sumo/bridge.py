@@ -27,10 +27,11 @@ from traci import constants as tc
 
 from cosim.errors import CosimError
 from cosim.sumo.config import SumoRoadConfig
-from cosim.sumo.geometry import RouteGeometry, geometry_from_sumo
-from cosim.sumo.launch import SumoInputs, checked_inputs, sumo_command
+from cosim.sumo.geometry import LaneSpan, RouteGeometry, geometry_from_sumo
+from cosim.sumo.launch import SumoInputs, checked_inputs, output_files, sumo_command
 from cosim.sumo.samples import EgoSample, FrictionSharing, VehicleSample
 from cosim.sumo.surface import LaneWeather
+from cosim.sumo.takeover import choose_ego_type, take_over
 
 EGO_ID = "ego"
 # moveToXY keepRoute bits: 2 = exact position (keeps the lateral offset), 1 = stay on the route's
@@ -56,12 +57,18 @@ class SumoBridge:
     seed : int
         SUMO's ``--seed`` and the seed of the draw that decides which vehicles share their friction readings.
     root : Path, optional
-        Base for relative paths in ``config`` (default: the repository root).
+        Base for relative paths in ``config`` (default: ``config.base_dir``, the scenario's folder).
+    output_dir : Path, optional
+        Folder for the SUMO outputs ``config.sumo_outputs`` names (default: ``config.output_dir``;
+        None and no default: they are not written).
+    episode : int
+        Episode index (names the output files of episodes after the first).
 
     Use as a context manager (``with SumoBridge(...) as bridge``: starts, then closes), or call ``start`` / ``close``.
     """
 
-    def __init__(self, config: SumoRoadConfig, dt_s: float, seed: int, *, root: Path | None = None) -> None:
+    def __init__(self, config: SumoRoadConfig, dt_s: float, seed: int, *, root: Path | None = None,
+                 output_dir: Path | None = None, episode: int = 0) -> None:
         if not (math.isfinite(dt_s) and dt_s > 0.0):
             raise CosimError(f"dt_s: expected a positive step length in seconds, got {dt_s}")
         if int(seed) != seed or seed < 0:
@@ -70,6 +77,11 @@ class SumoBridge:
         self._dt_s = float(dt_s)
         self._seed = int(seed)
         self._root = root
+        self._output_dir = output_dir if output_dir is not None else config.output_dir
+        self._episode = int(episode)
+        self._ego = config.ego_id or EGO_ID
+        self._normal: list[tuple[int, LaneSpan]] = []  # normal route lanes with the index of their route edge
+        self._edges: tuple[str, ...] = ()
         self._api: ModuleType | None = None
         self._inputs: SumoInputs | None = None
         self._route: RouteGeometry | None = None
@@ -94,6 +106,18 @@ class SumoBridge:
     def running(self) -> bool:
         """Whether the simulation is open."""
         return self._api is not None
+
+    @property
+    def ego_id(self) -> str:
+        """SUMO id of the ego vehicle (``config.ego_id`` or ``"ego"``)."""
+        return self._ego
+
+    @property
+    def outputs(self) -> dict[str, Path]:
+        """SUMO output name → the file SUMO writes it to (empty without an output folder)."""
+        if self._output_dir is None:
+            return {}
+        return output_files(self._config, Path(self._output_dir), self._episode)
 
     @property
     def route(self) -> RouteGeometry:
@@ -128,7 +152,7 @@ class SumoBridge:
             )
         api = traci if self._config.gui else libsumo
         try:
-            api.start(sumo_command(self._config, inputs, self._dt_s, self._seed))
+            api.start(sumo_command(self._config, inputs, self._dt_s, self._seed, self.outputs))
         except _SUMO_ERRORS as exc:
             _close_quietly(api)
             raise CosimError(f"road.net: SUMO could not load {inputs.net} with {inputs.routes}: {exc}") from None
@@ -206,9 +230,9 @@ class SumoBridge:
         x, y = route.offset_point(s, e_y_m)
         angle_deg = 90.0 - math.degrees(route.heading_at(s) + e_psi_rad)
         span = route.lane_at(s)
-        lane_index = int(span.lane_id.rsplit("_", 1)[1])
+        lane_index = _lane_index(span.lane_id)
         try:
-            api.vehicle.moveToXY(EGO_ID, span.edge_id, lane_index, x, y, angle_deg, keepRoute=KEEP_ROUTE)
+            api.vehicle.moveToXY(self._ego, span.edge_id, lane_index, x, y, angle_deg, keepRoute=KEEP_ROUTE)
             self._move_pending, self._s_target_m = True, s
         except _SUMO_ERRORS as exc:
             self.close()
@@ -241,44 +265,74 @@ class SumoBridge:
 
     def _setup(self, api: ModuleType, inputs: SumoInputs) -> None:
         cfg = self._config
-        routes = api.route.getIDList()
-        if cfg.route_id not in routes:
-            raise CosimError(
-                f"road.route_id: route {cfg.route_id!r} is not defined in {inputs.routes}; defined: {sorted(routes)}"
-            )
-        edges = tuple(api.route.getEdges(cfg.route_id))
-        self._route = geometry_from_sumo(api.lane, edges)
-        self._weather = LaneWeather.build(cfg.weather, self._route, api)
-        self._weather.apply(api.lane, 0.0)
-        if cfg.traffic.enabled and cfg.traffic.warmup_s > 0.0:
-            for _ in range(int(round(cfg.traffic.warmup_s / self._dt_s))):
-                api.simulationStep()
-        self._insert(api, edges)
-        api.vehicle.subscribeContext(EGO_ID, tc.CMD_GET_VEHICLE_VARIABLE, cfg.traffic.context_radius_m, _CONTEXT_VARS)
+        if cfg.ego_id is not None:
+            self._edges, self._route = take_over(api, cfg, self._dt_s, self._plan_geometry)
+            self._index_lanes()
+            self._weather = LaneWeather.build(cfg.weather, self._route, api)
+            self._weather.apply(api.lane, 0.0)
+        else:
+            routes = api.route.getIDList()
+            if cfg.route_id not in routes:
+                raise CosimError(f"road.route_id: route {cfg.route_id!r} is not defined in {inputs.routes}; "
+                                 f"defined: {sorted(routes)}")
+            edges = tuple(api.route.getEdges(cfg.route_id))
+            vtype = choose_ego_type(api, cfg, edges, inputs.routes)
+            self._edges = edges
+            self._route = self._plan_geometry(api, edges, cfg.start_lane, api.vehicletype.getVehicleClass(vtype))
+            self._index_lanes()
+            self._weather = LaneWeather.build(cfg.weather, self._route, api)
+            self._weather.apply(api.lane, 0.0)
+            if cfg.traffic.enabled and cfg.traffic.warmup_s > 0.0:
+                for _ in range(int(round(cfg.traffic.warmup_s / self._dt_s))):
+                    api.simulationStep()
+            self._insert(api, edges, vtype)
+        ego = self._ego
+        api.vehicle.subscribeContext(ego, tc.CMD_GET_VEHICLE_VARIABLE, cfg.traffic.context_radius_m, _CONTEXT_VARS)
         api.vehicle.addSubscriptionFilterDownstreamDistance(cfg.traffic.context_radius_m)
         api.vehicle.addSubscriptionFilterUpstreamDistance(0.0)
         self._t0_s = api.simulation.getTime()
         self._last = self._sample(api, 0.0)
 
-    def _edge_position(self, s_m: float) -> tuple[int, float]:
-        """(index of the route edge, SUMO lane position) of arc length ``s_m`` on a normal lane."""
-        normal = [span for span in self.route.lanes if not span.internal]
-        for i, span in enumerate(normal):
+    def _plan_geometry(self, api: ModuleType, edges: tuple[str, ...], start_lane: int, vclass: str) -> RouteGeometry:
+        c = self._config.curvature
+        return geometry_from_sumo(api.lane, edges, start_lane, vclass=vclass,
+                                  lane_change_length_m=self._config.lane_change_length_m, method=c.method,
+                                  tolerance_m=c.tolerance_m, half_window_m=c.half_window_m,
+                                  dense_spacing_m=c.dense_spacing_m)
+
+    def _index_lanes(self) -> None:
+        """Pair every normal lane span with the index of its route edge (routes may pass an edge twice)."""
+        self._normal, k, prev = [], -1, None
+        for span in self.route.lanes:
+            if span.internal:
+                prev = None
+                continue
+            if span.edge_id != prev:
+                k += 1
+            prev = span.edge_id
+            self._normal.append((k, span))
+
+    def _edge_position(self, s_m: float) -> tuple[int, int, float]:
+        """(index of the route edge, lane index, SUMO lane position) of arc length ``s_m`` on a normal lane."""
+        for i, span in self._normal:
             if s_m < span.s1_m:
                 geo = span.s1_m - span.s0_m
                 frac = 0.0 if geo <= 0.0 else max(s_m - span.s0_m, 0.0) / geo
-                return i, min(frac * span.sumo_length_m, max(span.sumo_length_m - 0.1, 0.0))
-        return len(normal) - 1, normal[-1].sumo_length_m
+                pos = span.pos0_m + frac * (span.pos_end_m - span.pos0_m)
+                return i, _lane_index(span.lane_id), min(pos, max(span.sumo_length_m - 0.1, 0.0))
+        i, span = self._normal[-1]
+        return i, _lane_index(span.lane_id), span.pos_end_m
 
     def _add_on_route(self, api: ModuleType, vid: str, s_m: float, edges: tuple[str, ...], vtype: str, speed: str):
-        i, pos = self._edge_position(s_m)
+        i, lane, pos = self._edge_position(s_m)
         rid = f"{self._config.route_id}@{i}"
         if rid not in api.route.getIDList():
             api.route.add(rid, list(edges[i:]))
-        api.vehicle.add(vid, rid, typeID=vtype, depart="now", departPos=f"{pos:.4f}", departSpeed=speed)
+        api.vehicle.add(vid, rid, typeID=vtype, depart="now", departPos=f"{pos:.4f}", departSpeed=speed,
+                        departLane=str(lane))
 
-    def _insert(self, api: ModuleType, edges: tuple[str, ...]) -> None:
-        cfg, route = self._config, self.route
+    def _insert(self, api: ModuleType, edges: tuple[str, ...], vtype: str) -> None:
+        cfg, route, ego = self._config, self.route, self._ego
         s0 = cfg.start_offset_m
         if s0 > route.length_m - 1.0:
             raise CosimError(
@@ -286,15 +340,14 @@ class SumoBridge:
                 f"({route.length_m:.1f} m long)"
             )
         types = api.vehicletype.getIDList()
-        self._add_on_route(api, EGO_ID, s0, edges, "ego" if "ego" in types else "DEFAULT_VEHTYPE",
-                           repr(cfg.ego_speed_mps))
-        api.vehicle.setSpeedMode(EGO_ID, 0)
-        api.vehicle.setLaneChangeMode(EGO_ID, 0)
-        api.vehicle.setSpeed(EGO_ID, cfg.ego_speed_mps)
+        self._add_on_route(api, ego, s0, edges, vtype, repr(cfg.ego_speed_mps))
+        api.vehicle.setSpeedMode(ego, 0)
+        api.vehicle.setLaneChangeMode(ego, 0)
+        api.vehicle.setSpeed(ego, cfg.ego_speed_mps)
         ahead = []
         if cfg.traffic.enabled:
             bg = "bg_car" if "bg_car" in types else next(
-                (t for t in types if t != "ego" and not t.startswith("DEFAULT_")), "DEFAULT_VEHTYPE")
+                (t for t in types if t not in ("ego", vtype) and not t.startswith("DEFAULT_")), "DEFAULT_VEHTYPE")
             for k in range(1, cfg.traffic.vehicles_ahead + 1):
                 s = s0 + k * cfg.traffic.ahead_spacing_m
                 if s < route.length_m - 10.0:
@@ -302,7 +355,7 @@ class SumoBridge:
                     self._add_on_route(api, ahead[-1], s, edges, bg, "max")
         for _ in range(int(round(_INSERT_TIMEOUT_S / self._dt_s))):
             api.simulationStep()
-            if EGO_ID in api.vehicle.getIDList():
+            if ego in api.vehicle.getIDList():
                 break
         else:
             raise CosimError(f"road.start_offset_m: the ego could not be inserted at s={s0} m within "
@@ -329,14 +382,15 @@ class SumoBridge:
 
     def _sample(self, api: ModuleType, t_s: float, placed_s: float | None = None) -> EgoSample:
         """Read the ego and its context; ``placed_s`` is the arc length ``set_lateral`` placed it at."""
-        res = api.vehicle.getContextSubscriptionResults(EGO_ID)
-        ego = res.get(EGO_ID)
+        me = self._ego
+        res = api.vehicle.getContextSubscriptionResults(me)
+        ego = res.get(me)
         if ego is None:
-            if EGO_ID not in api.vehicle.getIDList():
+            if me not in api.vehicle.getIDList():
                 raise self._left_network(t_s)
             v = api.vehicle
-            ego = {tc.VAR_POSITION: v.getPosition(EGO_ID), tc.VAR_SPEED: v.getSpeed(EGO_ID),
-                   tc.VAR_LANE_ID: v.getLaneID(EGO_ID), tc.VAR_LANEPOSITION: v.getLanePosition(EGO_ID)}
+            ego = {tc.VAR_POSITION: v.getPosition(me), tc.VAR_SPEED: v.getSpeed(me),
+                   tc.VAR_LANE_ID: v.getLaneID(me), tc.VAR_LANEPOSITION: v.getLanePosition(me)}
         x, y = ego[tc.VAR_POSITION]
         # where set_lateral placed the ego, s is exact; SUMO's lane position of an offset point
         # on a chord polyline would add ±1 % ripple and drift (s_{k+1} = s_k + v·Δt exactly)
@@ -346,7 +400,7 @@ class SumoBridge:
         # the filters act from the first step after subscribing; the results at t = 0 are unfiltered
         radius = self._config.traffic.context_radius_m
         traffic = sorted(
-            (vs for vs in (self._vehicle(api, vid, vals, s) for vid, vals in res.items() if vid != EGO_ID)
+            (vs for vs in (self._vehicle(api, vid, vals, s) for vid, vals in res.items() if vid != me)
              if 0.0 <= vs.distance_ahead_m <= radius),
             key=lambda vs: vs.distance_ahead_m,
         )
@@ -369,6 +423,10 @@ class SumoBridge:
             except (*_SUMO_ERRORS, ValueError):
                 reading = None
         return VehicleSample(vid, s, s - ego_s, x, y, vals[tc.VAR_SPEED], vals[tc.VAR_LANE_ID], reading)
+
+
+def _lane_index(lane_id: str) -> int:
+    return int(lane_id.rsplit("_", 1)[1])
 
 
 def _close_quietly(api: ModuleType) -> None:

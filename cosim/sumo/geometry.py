@@ -23,6 +23,7 @@ from typing import Protocol
 import numpy as np
 
 from cosim.errors import CosimError
+from cosim.sumo.curvature import is_dense, smoothing_spline
 
 _DUPLICATE_TOL_M = 1e-6
 
@@ -45,6 +46,15 @@ class LaneSpan:
     s0_m: float
     s1_m: float
     sumo_length_m: float  # SUMO's lane length (lane positions are measured in it)
+    # the lane positions [pos0_m, pos1_m] that [s0_m, s1_m] covers (None: the whole lane, 0 to sumo_length_m);
+    # a lane the ego leaves or joins in a lane change is covered only in part
+    pos0_m: float = 0.0
+    pos1_m: float | None = None
+
+    @property
+    def pos_end_m(self) -> float:
+        """Lane position at ``s1_m`` (m)."""
+        return self.sumo_length_m if self.pos1_m is None else self.pos1_m
 
     @property
     def internal(self) -> bool:
@@ -76,6 +86,7 @@ class RouteGeometry:
     grid_step_m: float
     kappa_grid_per_m: np.ndarray
     heading_grid_rad: np.ndarray
+    method: str = field(default="window", kw_only=True)  # how κ was fitted: "window" or "spline"
     _lane_index: dict[str, int] = field(repr=False)
     _lane_s0: np.ndarray = field(repr=False)
     _grid_s: np.ndarray = field(repr=False)
@@ -156,9 +167,14 @@ class RouteGeometry:
         if i is None:
             return None
         span = self.lanes[i]
-        if span.sumo_length_m <= 0.0:
+        if span.pos1_m is None and span.pos0_m == 0.0:
+            if span.sumo_length_m <= 0.0:
+                return span.s0_m
+            return span.s0_m + lane_pos_m * (span.s1_m - span.s0_m) / span.sumo_length_m
+        width = span.pos_end_m - span.pos0_m
+        if width <= 0.0:
             return span.s0_m
-        return span.s0_m + lane_pos_m * (span.s1_m - span.s0_m) / span.sumo_length_m
+        return span.s0_m + (lane_pos_m - span.pos0_m) * (span.s1_m - span.s0_m) / width
 
     def project(self, x_m: float, y_m: float, s_hint_m: float | None = None, window_m: float = 30.0):
         """Nearest point of the polyline: (s, signed lateral offset, > 0 left of the road) in m.
@@ -241,27 +257,37 @@ def _fit_heading(points: np.ndarray, s: np.ndarray, grid: np.ndarray, half_windo
 
 
 def build_route_geometry(
-    shapes: Sequence[tuple[str, str, Sequence[tuple[float, float]], float]],
+    shapes: Sequence[tuple],
     *,
     grid_step_m: float = 0.25,
     half_window_m: float = 3.0,
+    method: str = "auto",
+    tolerance_m: float = 0.02,
+    dense_spacing_m: float = 2.0,
 ) -> RouteGeometry:
     """Build the route geometry from lanes in driving order.
 
     Parameters
     ----------
-    shapes : sequence of (lane_id, edge_id, shape, sumo_length_m)
+    shapes : sequence of (lane_id, edge_id, shape, sumo_length_m[, pos0_m, pos1_m])
         Lane shapes as SUMO reports them (x, y in m); consecutive shapes share end points.
+        ``pos0_m``/``pos1_m``: the lane positions the piece covers (a lane left or joined in a lane change).
     grid_step_m : float
         Tabulation step of κ(s) and ψ(s) (m).
     half_window_m : float
         Half width of the heading-fit window (m); transitions are smeared by about this much.
+    method : {"auto", "window", "spline"}
+        κ from the windowed heading fit, the smoothing spline (:mod:`cosim.sumo.curvature`), or the
+        window fit where the polyline is dense (every turning vertex's chords ≤ ``dense_spacing_m``)
+        and the spline elsewhere.
+    tolerance_m : float
+        RMS distance of the smoothing spline from the vertices (m).
     """
     pts: list[tuple[float, float]] = []
     bounds: list[tuple[int, int]] = []
-    for _, _, shape, _ in shapes:
+    for piece in shapes:
         start = max(len(pts) - 1, 0)
-        for p in shape:
+        for p in piece[2]:
             if not pts or np.hypot(p[0] - pts[-1][0], p[1] - pts[-1][1]) > _DUPLICATE_TOL_M:
                 pts.append((float(p[0]), float(p[1])))
         bounds.append((start, len(pts) - 1))
@@ -269,12 +295,25 @@ def build_route_geometry(
     if points.shape[0] < 2:
         raise CosimError("route geometry: the route's lanes have fewer than two distinct shape points")
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+    if method not in ("auto", "window", "spline"):
+        raise CosimError(f"road.curvature.method: expected auto, window or spline, got {method!r}")
+    spline = method == "spline" or (method == "auto" and not is_dense(points, dense_spacing_m))
+    if spline:
+        path = smoothing_spline(points, tolerance_m)
+        s_vertex = np.interp(s, path.u_m, path.s_m)  # the input vertices' arc length along the spline
+        points, s = path.points_m, path.s_m
+    else:
+        s_vertex = s
     spans = tuple(
-        LaneSpan(lane_id, edge_id, float(s[a]), float(s[b]), float(length))
-        for (lane_id, edge_id, _, length), (a, b) in zip(shapes, bounds, strict=True)
+        LaneSpan(piece[0], piece[1], float(s_vertex[a]), float(s_vertex[b]), float(piece[3]),
+                 *(float(v) if v is not None else None for v in piece[4:6]))
+        for piece, (a, b) in zip(shapes, bounds, strict=True)
     )
     grid = np.arange(int(np.floor(s[-1] / grid_step_m)) + 1) * grid_step_m
-    kappa, heading = _fit_heading(points, s, grid, half_window_m)
+    if spline:
+        kappa, heading = path.kappa_heading(grid)
+    else:
+        kappa, heading = _fit_heading(points, s, grid, half_window_m)
     return RouteGeometry(
         points_m=points,
         s_m=s,
@@ -282,39 +321,27 @@ def build_route_geometry(
         grid_step_m=grid_step_m,
         kappa_grid_per_m=kappa,
         heading_grid_rad=heading,
+        method="spline" if spline else "window",
         _lane_index={span.lane_id: i for i, span in enumerate(spans)},
         _lane_s0=np.array([span.s0_m for span in spans]),
         _grid_s=grid,
     )
 
 
-def route_lanes(lane_api: LaneApi, edges: Sequence[str], lane_index: int = 0) -> list[str]:
-    """Lane ids along ``edges``, with the internal junction lanes between them.
+def geometry_from_lanes(lane_api: LaneApi, lanes: Sequence, **kwargs) -> RouteGeometry:
+    """Read the shapes of planned lane pieces (:func:`cosim.sumo.lanes.plan_route`) and build the geometry."""
+    from cosim.sumo.lanes import piece_shapes
 
-    Raises
-    ------
-    CosimError
-        If two consecutive route edges are not connected.
-    """
-    lanes = [f"{edges[0]}_{lane_index}"]
-    for nxt in edges[1:]:
-        current = lanes[-1]
-        link = next((lk for lk in lane_api.getLinks(current) if lane_api.getEdgeID(lk[0]) == nxt), None)
-        if link is None:
-            raise CosimError(f"road.route_id: route edge {lane_api.getEdgeID(current)!r} has no connection to {nxt!r}")
-        target, via = link[0], link[4]
-        while via and via.startswith(":"):
-            lanes.append(via)
-            follow = [lk for lk in lane_api.getLinks(via) if lk[0] == target or lk[0].startswith(":")]
-            if not follow:
-                break
-            via = follow[0][0] if follow[0][0].startswith(":") else ""
-        lanes.append(target)
-    return lanes
+    return build_route_geometry(piece_shapes(lane_api, lanes), **kwargs)
 
 
 def geometry_from_sumo(lane_api: LaneApi, edges: Sequence[str], lane_index: int = 0, **kwargs) -> RouteGeometry:
-    """Read lane shapes of a route from a running simulation and build its geometry (see build_route_geometry)."""
-    lanes = route_lanes(lane_api, edges, lane_index)
-    shapes = [(lane, lane_api.getEdgeID(lane), lane_api.getShape(lane), lane_api.getLength(lane)) for lane in lanes]
-    return build_route_geometry(shapes, **kwargs)
+    """Plan the ego's lanes along ``edges`` from lane ``lane_index`` and build their geometry.
+
+    ``kwargs`` go to :func:`build_route_geometry`, except ``vclass`` and ``lane_change_length_m``
+    (to :func:`cosim.sumo.lanes.plan_route`).
+    """
+    from cosim.sumo.lanes import plan_route
+
+    plan_kw = {k: kwargs.pop(k) for k in ("vclass", "lane_change_length_m") if k in kwargs}
+    return geometry_from_lanes(lane_api, plan_route(lane_api, edges, lane_index, **plan_kw), **kwargs)

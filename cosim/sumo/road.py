@@ -16,11 +16,11 @@ from cosim.sumo.config import SumoRoadConfig
 class SumoRoad:
     """One episode of SUMO in the loop; `last` is the bridge's latest ego sample (traffic included)."""
 
-    def __init__(self, config: SumoRoadConfig, dt_s: float, seed: int) -> None:
+    def __init__(self, config: SumoRoadConfig, dt_s: float, seed: int, episode: int = 0) -> None:
         from cosim.sumo.bridge import SumoBridge
 
         self.config, self.dt_s = config, dt_s
-        self.bridge = SumoBridge(config, dt_s, seed)
+        self.bridge = SumoBridge(config, dt_s, seed, episode=episode)
         self._ds_m = config.ego_speed_mps * dt_s
         self.last = None
 

@@ -17,7 +17,8 @@ class LaneWeather:
     """The timeline compiled per lane, plus the μ last written to each lane.
 
     Normal route lanes get the profile of their edge and route span (so that
-    ``s_range_m`` events apply per edge they overlap); internal junction lanes
+    ``s_range_m`` events apply per edge they overlap), the other lanes of a
+    route edge the profile of the edge over the ego's span of it; internal junction lanes
     get the mean of their neighbouring route lanes, as netconvert does; lanes
     of edges off the route that an event names get that edge's profile.
     """
@@ -53,6 +54,15 @@ class LaneWeather:
             nxt = next((n.lane_id for n in spans[i + 1:] if not n.internal), None)
             internal.append((span.lane_id, prev or nxt or span.lane_id, nxt or prev or span.lane_id))
         route_edges = {span.edge_id for span in spans}
+        # the other lanes of a multi-lane route edge get the edge's profile over the ego's span of it
+        on_route = {lane for lane, _ in normal}
+        for edge in sorted(e for e in route_edges if not e.startswith(":")):
+            lanes = [f"{edge}_{k}" for k in range(api.edge.getLaneNumber(edge))]
+            if all(lane in on_route for lane in lanes):
+                continue
+            mine = [sp for sp in spans if sp.edge_id == edge]
+            profile = timeline.profile(edge, (min(sp.s0_m for sp in mine), max(sp.s1_m for sp in mine)))
+            normal.extend((lane, profile) for lane in lanes if lane not in on_route)
         for edge in sorted(timeline.edges_named() - route_edges):
             profile = timeline.profile(edge)
             normal.extend((f"{edge}_{k}", profile) for k in range(api.edge.getLaneNumber(edge)))
