@@ -202,6 +202,10 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--evaluate-only", action="store_true",
                        help="recompute the nominal evaluation of committed actors (no training)")
     train.set_defaults(func=_cmd_train)
+
+    from cosim.sumo.netcheck import add_parser as add_netcheck
+
+    add_netcheck(sub)
     return parser
 
 

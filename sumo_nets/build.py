@@ -43,15 +43,18 @@ def find_netconvert() -> str:
     return found
 
 
-def build_net(netconvert: str, name: str, out_dir: Path = HERE) -> Path:
-    """Run netconvert on ``<name>.nod.xml`` + ``<name>.edg.xml`` in ``out_dir``; returns the ``<name>.net.xml``."""
+def build_net(netconvert: str, name: str, out_dir: Path = HERE, precision: int = 4) -> Path:
+    """Run netconvert on ``<name>.nod.xml`` + ``<name>.edg.xml`` in ``out_dir``; returns the ``<name>.net.xml``.
+
+    ``precision`` 2 (netconvert's default, 1 cm) for the OSM-like sparse nets.
+    """
     out = out_dir / f"{name}.net.xml"
     cmd = [
         netconvert,
         "--node-files", f"{name}.nod.xml",
         "--edge-files", f"{name}.edg.xml",
         "--output-file", out.name,
-        "--precision", "4",
+        "--precision", str(precision),
         "--offset.disable-normalization", "true",
         "--no-turnarounds", "true",
         "--no-warnings", "false",
@@ -76,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     write_sources(out_dir)
     netconvert = find_netconvert()
     for spec in net_specs():
-        print(build_net(netconvert, spec.name, out_dir))
+        print(build_net(netconvert, spec.name, out_dir, 2 if spec.sparse else 4))
     return 0
 
 

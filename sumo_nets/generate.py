@@ -121,6 +121,17 @@ class SideRoad:
 
 
 @dataclass(frozen=True)
+class Sparse:
+    """OSM-like shapes: a vertex every ``spacing_m`` (uniform draw), N(0, ``noise_m``) on every shape point
+    between the nodes, coordinates rounded to ``precision`` decimals (netconvert's default 1 cm)."""
+
+    spacing_m: tuple[float, float] = (10.0, 30.0)
+    noise_m: float = 0.01
+    seed: int = 0
+    precision: int = 2
+
+
+@dataclass(frozen=True)
 class NetSpec:
     """A one-way, one-lane road made of edges, with its background flows and minor side roads."""
 
@@ -130,6 +141,7 @@ class NetSpec:
     side_roads: tuple[SideRoad, ...] = ()
     speed_limit_mps: float = 22.22
     lane_width_m: float = 3.5
+    sparse: Sparse | None = None  # None: dense shapes (a point every ~1 m, 0.1 mm)
 
 
 @dataclass(frozen=True)
@@ -177,6 +189,7 @@ def sample_net(spec: NetSpec) -> tuple[SampledEdge, ...]:
     """
     x, y, theta, s = 0.0, 0.0, 0.0, 0.0
     out = []
+    rng = np.random.default_rng(spec.sparse.seed) if spec.sparse else None
     for edge in spec.edges:
         if not isinstance(edge.segments[0], Straight) or not isinstance(edge.segments[-1], Straight):
             raise ValueError(f"edge {edge.edge_id}: must start and end with a Straight (junctions on straights)")
@@ -190,12 +203,35 @@ def sample_net(spec: NetSpec) -> tuple[SampledEdge, ...]:
             kind = type(seg).__name__.lower()
             pieces.append({"kind": kind, "s0_m": s, "s1_m": s + seg.length_m, "kappa0_per_m": k0, "kappa1_per_m": k1})
             s += seg.length_m
-        out.append(SampledEdge(edge.edge_id, np.vstack(pts), tuple(pieces)))
+        points = np.vstack(pts)
+        if spec.sparse is not None:
+            points = _sparsify(points, spec.sparse, rng)
+        out.append(SampledEdge(edge.edge_id, points, tuple(pieces)))
     return tuple(out)
 
 
-def _fmt(v: float) -> str:
-    return f"{v:.4f}"
+def _sparsify(points: np.ndarray, sparse: Sparse, rng: np.random.Generator) -> np.ndarray:
+    """Resample an edge's dense shape at random spacing and add noise to the points between its nodes.
+
+    Points are interpolated on the 1 m chords (off the true curve by ≤ 1/(8R) m, 2 mm at R = 60 m).
+    """
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+    lo, hi = sparse.spacing_m
+    targets = [0.0]
+    while True:
+        nxt = targets[-1] + rng.uniform(lo, hi)
+        if nxt > s[-1] - 0.5 * lo:
+            break
+        targets.append(nxt)
+    targets.append(float(s[-1]))
+    u = np.asarray(targets)
+    out = np.column_stack([np.interp(u, s, points[:, 0]), np.interp(u, s, points[:, 1])])
+    out[1:-1] += rng.normal(0.0, sparse.noise_m, size=(len(u) - 2, 2))
+    return out
+
+
+def _fmt(v: float, precision: int = 4) -> str:
+    return f"{v:.{precision}f}"
 
 
 def _side_start(side: SideRoad, edges: tuple[SampledEdge, ...]) -> np.ndarray:
@@ -224,8 +260,9 @@ def edges_xml(spec: NetSpec, edges: tuple[SampledEdge, ...]) -> str:
     """The ``*.edg.xml`` text with dense shapes (one lane, centre spread); the main road has priority."""
     lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<edges>"]
     common = f'numLanes="1" speed="{spec.speed_limit_mps}" width="{spec.lane_width_m}" spreadType="center"'
+    digits = spec.sparse.precision if spec.sparse else 4
     for i, e in enumerate(edges):
-        shape = " ".join(f"{_fmt(p[0])},{_fmt(p[1])}" for p in e.points)
+        shape = " ".join(f"{_fmt(p[0], digits)},{_fmt(p[1], digits)}" for p in e.points)
         lines.append(f'    <edge id="{e.edge_id}" from="n{i}" to="n{i + 1}" priority="2" {common} shape="{shape}"/>')
     for side in spec.side_roads:
         lines.append(
@@ -291,7 +328,7 @@ def _flows(scale: float = 1.0) -> tuple[FlowSpec, ...]:
 
 
 def net_specs() -> tuple[NetSpec, ...]:
-    """The project's nets: ``straight``, ``wet_curve`` and ``s_curve``."""
+    """The project's nets: ``straight``, ``wet_curve``, ``s_curve`` and the sparse ``*_osm`` copies of the curves."""
     straight = NetSpec(
         "straight",
         (EdgeSpec("road_a", (Straight(3250.0),)), EdgeSpec("road_b", (Straight(3250.0),))),
@@ -335,7 +372,11 @@ def net_specs() -> tuple[NetSpec, ...]:
         _flows(),
         side_roads=(SideRoad("side_road", node_index=3),),
     )
-    return straight, wet_curve, s_curve
+    # the same roads as OpenStreetMap has them: a vertex every 10-30 m, 1 cm noise, 1 cm precision
+    wet_curve_osm = NetSpec("wet_curve_osm", wet_curve.edges, _flows(), sparse=Sparse(seed=15))
+    s_curve_osm = NetSpec("s_curve_osm", s_curve.edges, _flows(), side_roads=s_curve.side_roads,
+                          sparse=Sparse(seed=16))
+    return straight, wet_curve, s_curve, wet_curve_osm, s_curve_osm
 
 
 def write_sources(out_dir: Path) -> list[Path]:
