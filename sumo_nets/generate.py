@@ -210,6 +210,24 @@ def sample_net(spec: NetSpec) -> tuple[SampledEdge, ...]:
     return tuple(out)
 
 
+def sample_segments(segments, x0_m: float = 0.0, y0_m: float = 0.0, theta0_rad: float = 0.0,
+                    sparse: Sparse | None = None, rng: np.random.Generator | None = None):
+    """Shape points of a chain of segments from (x0, y0) heading θ0: dense (≈1 m), or OSM-like if ``sparse``.
+
+    Returns (points (n, 2) including the start point, end heading in rad).
+    """
+    x, y, theta = x0_m, y0_m, theta0_rad
+    pts = [np.array([[x, y]])]
+    for seg in segments:
+        seg_pts, theta = _integrate(seg, x, y, theta)
+        pts.append(seg_pts)
+        x, y = float(seg_pts[-1, 0]), float(seg_pts[-1, 1])
+    points = np.vstack(pts)
+    if sparse is not None:
+        points = _sparsify(points, sparse, rng if rng is not None else np.random.default_rng(sparse.seed))
+    return points, theta
+
+
 def _sparsify(points: np.ndarray, sparse: Sparse, rng: np.random.Generator) -> np.ndarray:
     """Resample an edge's dense shape at random spacing and add noise to the points between its nodes.
 
