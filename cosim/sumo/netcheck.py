@@ -14,8 +14,10 @@ plus a plot of κ(s) (PNG). A curve is a stretch where |κ| exceeds
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -91,7 +93,8 @@ def plot_kappa(route: RouteGeometry, curves: list[Curve], path: Path, title: str
 def route_geometry_of(net: Path, routes: Path | None, route_id: str | None, edges: list[str] | None,
                       start_lane: int, vclass: str | None, **geometry_kw) -> tuple[RouteGeometry, tuple[str, ...]]:
     """Start libsumo on ``net`` (+ ``routes``), read the route's edges and build the ego's geometry."""
-    import libsumo
+    with contextlib.redirect_stdout(sys.stderr):  # libsumo may print import warnings: keep stdout the report
+        import libsumo
 
     from cosim.sumo.geometry import geometry_from_sumo
     from cosim.sumo.launch import check_xml
