@@ -27,11 +27,11 @@ from traci import constants as tc
 
 from cosim.errors import CosimError
 from cosim.sumo.config import SumoRoadConfig
+from cosim.sumo.ego import choose_ego_type, index_normal_lanes, insert_ego, take_over
 from cosim.sumo.geometry import LaneSpan, RouteGeometry, geometry_from_sumo
 from cosim.sumo.launch import SumoInputs, checked_inputs, output_files, sumo_command
 from cosim.sumo.samples import EgoSample, FrictionSharing, VehicleSample
 from cosim.sumo.surface import LaneWeather
-from cosim.sumo.takeover import choose_ego_type, take_over
 
 EGO_ID = "ego"
 # moveToXY keepRoute bits: 2 = exact position (keeps the lateral offset), 1 = stay on the route's
@@ -41,7 +41,6 @@ KEEP_ROUTE = 3
 FRICTION_PARAM = "device.friction.frictionCoefficient"
 _SUMO_ERRORS = (libsumo.TraCIException, libsumo.FatalTraCIError, traci.TraCIException, traci.FatalTraCIError)
 _CONTEXT_VARS = (tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION, tc.VAR_TYPE)
-_INSERT_TIMEOUT_S = 60.0
 __all__ = ["EGO_ID", "KEEP_ROUTE", "EgoSample", "SumoBridge", "VehicleSample"]
 
 
@@ -301,69 +300,10 @@ class SumoBridge:
                                   dense_spacing_m=c.dense_spacing_m)
 
     def _index_lanes(self) -> None:
-        """Pair every normal lane span with the index of its route edge (routes may pass an edge twice)."""
-        self._normal, k, prev = [], -1, None
-        for span in self.route.lanes:
-            if span.internal:
-                prev = None
-                continue
-            if span.edge_id != prev:
-                k += 1
-            prev = span.edge_id
-            self._normal.append((k, span))
-
-    def _edge_position(self, s_m: float) -> tuple[int, int, float]:
-        """(index of the route edge, lane index, SUMO lane position) of arc length ``s_m`` on a normal lane."""
-        for i, span in self._normal:
-            if s_m < span.s1_m:
-                geo = span.s1_m - span.s0_m
-                frac = 0.0 if geo <= 0.0 else max(s_m - span.s0_m, 0.0) / geo
-                pos = span.pos0_m + frac * (span.pos_end_m - span.pos0_m)
-                return i, _lane_index(span.lane_id), min(pos, max(span.sumo_length_m - 0.1, 0.0))
-        i, span = self._normal[-1]
-        return i, _lane_index(span.lane_id), span.pos_end_m
-
-    def _add_on_route(self, api: ModuleType, vid: str, s_m: float, edges: tuple[str, ...], vtype: str, speed: str):
-        i, lane, pos = self._edge_position(s_m)
-        rid = f"{self._config.route_id}@{i}"
-        if rid not in api.route.getIDList():
-            api.route.add(rid, list(edges[i:]))
-        api.vehicle.add(vid, rid, typeID=vtype, depart="now", departPos=f"{pos:.4f}", departSpeed=speed,
-                        departLane=str(lane))
+        self._normal = index_normal_lanes(self.route)
 
     def _insert(self, api: ModuleType, edges: tuple[str, ...], vtype: str) -> None:
-        cfg, route, ego = self._config, self.route, self._ego
-        s0 = cfg.start_offset_m
-        if s0 > route.length_m - 1.0:
-            raise CosimError(
-                f"road.start_offset_m: {s0} m is beyond route {cfg.route_id!r} of {self._net_name()} "
-                f"({route.length_m:.1f} m long)"
-            )
-        types = api.vehicletype.getIDList()
-        self._add_on_route(api, ego, s0, edges, vtype, repr(cfg.ego_speed_mps))
-        api.vehicle.setSpeedMode(ego, 0)
-        api.vehicle.setLaneChangeMode(ego, 0)
-        api.vehicle.setSpeed(ego, cfg.ego_speed_mps)
-        ahead = []
-        if cfg.traffic.enabled:
-            bg = "bg_car" if "bg_car" in types else next(
-                (t for t in types if t not in ("ego", vtype) and not t.startswith("DEFAULT_")), "DEFAULT_VEHTYPE")
-            for k in range(1, cfg.traffic.vehicles_ahead + 1):
-                s = s0 + k * cfg.traffic.ahead_spacing_m
-                if s < route.length_m - 10.0:
-                    ahead.append(f"ahead.{k}")
-                    self._add_on_route(api, ahead[-1], s, edges, bg, "max")
-        for _ in range(int(round(_INSERT_TIMEOUT_S / self._dt_s))):
-            api.simulationStep()
-            if ego in api.vehicle.getIDList():
-                break
-        else:
-            raise CosimError(f"road.start_offset_m: the ego could not be inserted at s={s0} m within "
-                             f"{_INSERT_TIMEOUT_S:.0f} s (the road there stays occupied)")
-        pending = set(api.simulation.getPendingVehicles())
-        for vid in ahead:  # one not inserted by now would appear later behind the ego: drop it
-            if vid in pending:
-                api.vehicle.remove(vid)
+        insert_ego(api, self._config, self.route, self._normal, edges, vtype, self._ego, self._dt_s, self._net_name())
 
     def _s_of(self, lane_id: str, lane_pos_m: float, x_m: float, y_m: float) -> float:
         s = self.route.s_of(lane_id, lane_pos_m)

@@ -100,6 +100,9 @@ class _FakeLanes:
     def getIDList(self):
         return ("a", ":j_0", "b")
 
+    def getLaneNumber(self, edge):
+        return 1
+
 
 def test_lane_weather_writes_only_changes_and_averages_junction_lanes():
     from types import SimpleNamespace
