@@ -22,6 +22,12 @@ Curvature and heading follow from the spline's derivatives,
 which do not depend on the parametrisation; the route is then resampled on the
 spline (≈ ``resample_m`` apart) and its arc length measured along it.
 
+The spline is natural (r'' = 0 at both ends), so κ → 0 at the ends of the
+route: a route that starts or ends inside a curve reads too little curvature
+over roughly its first and last vertex spacings. On polylines with much less
+noise than the tolerance the fit is a little too smooth (the default 2 cm
+flattens the R = 150 m arc of the dense ``s_curve`` by 2.2 %; 5 mm: < 2 %).
+
 On our generated nets (a vertex every metre, 0.1 mm precision) the windowed
 heading fit (``cosim.sumo.geometry``) is exact to < 1 %; ``method: auto`` keeps
 it where the polyline is dense: every vertex at which the polyline turns has

@@ -1,8 +1,13 @@
 """One polyline for the whole ego route, with arc length, heading and smoothed curvature.
 
-The route polyline concatenates the shapes of the route's lanes *and* the
-internal junction lanes between them, so the arc length s is continuous along
-everything the vehicle drives over. Curvature is the derivative of the heading:
+The route polyline concatenates the shapes of the ego's lanes (planned in
+:mod:`cosim.sumo.lanes`, lane changes blended in) *and* the internal junction
+lanes between them, so the arc length s is continuous along everything the
+vehicle drives over. κ comes from the windowed heading fit below on dense
+polylines, or from a smoothing spline (:mod:`cosim.sumo.curvature`) on sparse
+ones; with the spline the route's points are resampled on it.
+
+Windowed heading fit: curvature is the derivative of the heading:
 the headings of the polyline segments, sampled at segment midpoints (segments
 longer than the window are subdivided so that a window is never empty; shorter
 ones are not, since a chord's heading is exact only at its midpoint), are

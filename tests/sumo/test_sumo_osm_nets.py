@@ -163,3 +163,28 @@ def test_mpc_tracks_through_lane_change_drop_and_curve(nets, net, route_id, lane
     assert res.error is None
     assert not res.metrics["diverged"] and res.metrics["max_abs_ey"] < 0.3
     assert np.nanmax(np.abs(res.trace["kappa"])) > 0.005  # it did drive the lane change and the curve
+
+
+def test_weather_on_a_multilane_edge_wets_every_lane(nets):
+    from cosim.weather import SurfaceEvent, WeatherTimeline
+
+    weather = WeatherTimeline(events=(SurfaceEvent(t_s=0.0, state="ice", edges=("bend2",), transition_s=0.0),))
+    with SumoBridge(cfg(nets["lane_drop"], "drop_route", weather=weather), 0.05, 0) as bridge:
+        bridge.step()
+        mu = {lane: libsumo.lane.getFriction(lane) for lane in ("bend2_0", "bend2_1", "in3_1")}
+    assert mu["bend2_0"] == pytest.approx(0.10) and mu["bend2_1"] == pytest.approx(0.10) and mu["in3_1"] == 1.0
+
+
+def test_default_ego_type_takes_a_class_the_lanes_allow(tmp_path):
+    from tests.sumo.osm_nets import _netconvert
+
+    nodes = '    <node id="p" x="0" y="0"/>\n    <node id="q" x="300" y="0"/>\n'
+    edges = '    <edge id="busway" from="p" to="q" numLanes="2" allow="bus"/>\n'
+    net = _netconvert(tmp_path, "busway", nodes, edges, "")
+    routes = tmp_path / "busway.rou.xml"
+    routes.write_text('<routes><route id="r" edges="busway"/></routes>')
+    road = SumoRoadConfig(net=net, routes=routes, route_id="r", start_lane=1, traffic=TrafficConfig(enabled=False))
+    with SumoBridge(road, 0.05, 0) as bridge:
+        assert libsumo.vehicle.getTypeID(bridge.ego_id) == "cosim_ego"
+        assert libsumo.vehicletype.getVehicleClass("cosim_ego") == "bus"
+        assert bridge.step().lane_id == "busway_1"
