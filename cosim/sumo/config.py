@@ -90,7 +90,8 @@ class SumoRoadConfig(BaseModel):
     (type ``ego_type``, else the route file's vType ``ego``, else SUMO's default type, which must
     be allowed on the route's lanes), or it is the vehicle ``ego_id`` of the route files, taken
     over when it departs. ``sumo_outputs`` names SUMO outputs (``fcd``, ``tripinfo``, ``summary``,
-    ...: the option ``--<name>-output``) written into the run folder as ``sumo_<name>.xml``.
+    ...: the option ``--<name>-output``) written into the run folder as ``sumo_<name>.xml`` when
+    ``cosim run`` binds one (:func:`bind_run_folder`); without a bound folder they are not written.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
