@@ -289,6 +289,10 @@ class SumoBridge:
         api.vehicle.subscribeContext(ego, tc.CMD_GET_VEHICLE_VARIABLE, cfg.traffic.context_radius_m, _CONTEXT_VARS)
         api.vehicle.addSubscriptionFilterDownstreamDistance(cfg.traffic.context_radius_m)
         api.vehicle.addSubscriptionFilterUpstreamDistance(0.0)
+        widest = max(api.edge.getLaneNumber(e) for e in self._edges)
+        if widest > 1:  # the filters above see the ego's lane only: on a multi-lane road, every lane ahead
+            api.vehicle.addSubscriptionFilterLanes(list(range(1 - widest, widest)), noOpposite=True,
+                                                   downstreamDist=cfg.traffic.context_radius_m, upstreamDist=0.0)
         self._t0_s = api.simulation.getTime()
         self._last = self._sample(api, 0.0)
 
@@ -354,6 +358,8 @@ class SumoBridge:
     def _vehicle(self, api: ModuleType, vid: str, vals: dict, ego_s: float) -> VehicleSample:
         x, y = vals[tc.VAR_POSITION]
         s = self.route.s_of(vals[tc.VAR_LANE_ID], vals[tc.VAR_LANEPOSITION])
+        if s is None:  # on a parallel lane of a route edge, else anywhere: project onto the route
+            s = self.route.s_on_edge(vals[tc.VAR_LANE_ID], vals[tc.VAR_LANEPOSITION])
         if s is None:
             s, _ = self.route.project(x, y)
         reading = None

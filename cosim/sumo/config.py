@@ -92,6 +92,8 @@ class SumoRoadConfig(BaseModel):
     over when it departs. ``sumo_outputs`` names SUMO outputs (``fcd``, ``tripinfo``, ``summary``,
     ...: the option ``--<name>-output``) written into the run folder as ``sumo_<name>.xml`` when
     ``cosim run`` binds one (:func:`bind_run_folder`); without a bound folder they are not written.
+    With ``ego_id`` the ego's surroundings are the configuration's own traffic: ``traffic.vehicles_ahead``
+    and ``traffic.warmup_s`` apply to an added ego only.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)

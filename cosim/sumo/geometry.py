@@ -181,6 +181,19 @@ class RouteGeometry:
             return span.s0_m
         return span.s0_m + (lane_pos_m - span.pos0_m) * (span.s1_m - span.s0_m) / width
 
+    def s_on_edge(self, lane_id: str, lane_pos_m: float) -> float | None:
+        """Arc length of a position on *another* lane of a route edge (a parallel lane the ego does not drive).
+
+        The position is mapped by its fraction of the ego's lane length on that edge onto the ego's
+        span of the edge; None if the lane's edge is not on the route or the lane is internal.
+        """
+        edge = lane_id.rpartition("_")[0]
+        spans = [span for span in self.lanes if span.edge_id == edge and not span.internal]
+        if not spans or spans[0].sumo_length_m <= 0.0:
+            return None
+        frac = min(max(lane_pos_m / spans[0].sumo_length_m, 0.0), 1.0)
+        return spans[0].s0_m + frac * (spans[-1].s1_m - spans[0].s0_m)
+
     def project(self, x_m: float, y_m: float, s_hint_m: float | None = None, window_m: float = 30.0):
         """Nearest point of the polyline: (s, signed lateral offset, > 0 left of the road) in m.
 

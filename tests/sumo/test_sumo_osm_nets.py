@@ -188,3 +188,16 @@ def test_default_ego_type_takes_a_class_the_lanes_allow(tmp_path):
         assert libsumo.vehicle.getTypeID(bridge.ego_id) == "cosim_ego"
         assert libsumo.vehicletype.getVehicleClass("cosim_ego") == "bus"
         assert bridge.step().lane_id == "busway_1"
+
+
+def test_vehicles_ahead_on_the_other_lanes_are_seen(nets):
+    with SumoBridge(cfg(nets["exit_ramp"], "main_route", start_lane=1), 0.05, 0) as bridge:
+        libsumo.vehicle.add("other", "main_route", typeID="ego", depart="now", departPos="60", departLane="0",
+                            departSpeed="15")
+        for _ in range(10):
+            sample = bridge.step()
+            bridge.set_lateral(0.0, 0.0)
+        pos = libsumo.vehicle.getLanePosition("other")
+    (other,) = sample.traffic
+    assert other.vehicle_id == "other" and other.lane_id == "main_a_0"
+    assert other.s_m == pytest.approx(pos, abs=0.1)  # parallel lanes: lane position ≈ arc length of the path
