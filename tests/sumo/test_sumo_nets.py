@@ -13,12 +13,13 @@ from cosim.sumo.bridge import SumoBridge
 from tests.sumo.sumo_helpers import NETS, REPO, profile, road
 
 NAMES = ("straight", "wet_curve", "s_curve")
+OSM_NAMES = ("wet_curve_osm", "s_curve_osm")  # sparse, noisy copies (a vertex every 10-30 m, 1 cm)
 
 
 def test_build_reproduces_committed_files(tmp_path):
     subprocess.run([sys.executable, str(NETS / "build.py"), "--out", str(tmp_path)], check=True, cwd=REPO,
                    capture_output=True)
-    for name in NAMES:
+    for name in NAMES + OSM_NAMES:
         for suffix in (".nod.xml", ".edg.xml", ".rou.xml", ".flows.rou.xml", ".profile.json", ".net.xml"):
             built, committed = tmp_path / f"{name}{suffix}", NETS / f"{name}{suffix}"
             assert built.read_bytes() == committed.read_bytes(), f"{committed.name} is stale: run sumo_nets/build.py"
