@@ -48,6 +48,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from cosim.episode import EpisodeInterrupted, run_episode
     from cosim.runs import default_run_dir, metrics_table, prepare_run_dir, write_run
     from cosim.scenario import load_scenario
+    from cosim.sumo.config import bind_run_folder
 
     overrides = [*args.set, "road.gui=true"] if args.gui else args.set
     scenario = load_scenario(args.scenario, overrides)
@@ -60,6 +61,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise CosimError(f"{args.scenario}: split mode needs a SUMO road (road.kind: sumo), got {scenario.road.kind!r}")
     out = Path(args.out) if args.out else default_run_dir(scenario)
     prepare_run_dir(out)  # before any work: a run that cannot be written is not started
+    scenario = bind_run_folder(scenario, out)  # SUMO's own outputs (road.sumo_outputs) go into the run folder
     results = []
     specs = scenario.episodes()
     interrupted = None
@@ -228,6 +230,10 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--evaluate-only", action="store_true",
                        help="recompute the nominal evaluation of committed actors (no training)")
     train.set_defaults(func=_cmd_train)
+
+    from cosim.sumo.netcheck import add_parser as add_netcheck
+
+    add_netcheck(sub)
     return parser
 
 

@@ -19,7 +19,7 @@ def _straight(scenario: Scenario, spec: EpisodeSpec) -> Road:
 def _sumo(scenario: Scenario, spec: EpisodeSpec) -> Road:
     from cosim.sumo.road import SumoRoad
 
-    return SumoRoad(scenario.road, scenario.vehicle.vx_mps, scenario.dt_s, spec.seed)
+    return SumoRoad(scenario.road, scenario.vehicle.vx_mps, scenario.dt_s, spec.seed, episode=spec.index)
 
 
 ROADS: dict[str, Callable[[Scenario, EpisodeSpec], Road]] = {

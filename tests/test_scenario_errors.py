@@ -63,7 +63,7 @@ def test_missing_file(tmp_path, capsys):
     ("override", "needles"),
     [
         ("controller.kind=foo", ["controller.kind", "'foo'"]),
-        ("dt_s=-1", ["dt_s", "greater than 0"]),
+        ("dt_s=-1", ["dt_s", "greater than or equal to 0.0001"]),
         ("vehicle.mass_kg=heavy", ["vehicle.mass_kg", "number"]),
         ("no_equals_sign", ["expected dotted.key=value"]),
         ("controller.mpc.horizn=3", ["controller.mpc.horizn", "unknown key"]),

@@ -28,10 +28,11 @@ StepListener = Callable[[int, EgoSample], Mapping[str, float]]
 class SumoRoad(RoadLifetime):
     """One episode of SUMO in the loop, the ego at ``speed_mps``."""
 
-    def __init__(self, config: SumoRoadConfig, speed_mps: float, dt_s: float, seed: int) -> None:
+    def __init__(self, config: SumoRoadConfig, speed_mps: float, dt_s: float, seed: int, episode: int = 0) -> None:
+        """``episode`` names the SUMO output files of later episodes of a run (`road.sumo_outputs`)."""
         from cosim.sumo.bridge import SumoBridge
 
-        self.bridge = SumoBridge(config, dt_s, seed, speed_mps=speed_mps)
+        self.bridge = SumoBridge(config, dt_s, seed, speed_mps=speed_mps, episode=episode)
         self._ds_m = speed_mps * dt_s
         self._listeners: list[StepListener] = []
         self._last: EgoSample | None = None
