@@ -139,7 +139,7 @@ class FilterQp:
         """H_w (with mu_w on delta_0) and f_w of the QP at z."""
         h = self.hessian.copy()
         h[0, 0] += 2.0 * mu_w
-        # rho grows with mu_w: the hard problem's multipliers do (the SAC term's gradient is 2 mu_w |delta_0 - delta_SAC|)
+        # rho grows with mu_w as the hard problem's multipliers do (the SAC term's gradient is 2 mu_w |d_0 - d_SAC|)
         f = np.concatenate([self.cqp.linear @ z, [self.slack_weight * (1.0 + mu_w)]])
         f[0] -= 2.0 * mu_w * delta_sac
         return h, f

@@ -1,9 +1,9 @@
 """Dense QP solvers behind one small interface, for the safety filter's per-step QP.
 
-    min_w 1/2 w'H w + f'w   s.t.   lb <= w <= ub,   l <= A w <= u
+    min_w 1/2 w'H w + f'w   s.t.   lb <= w <= ub,   lo <= A w <= up
 
 Each backend is set up once with the problem's sparsity (dense here: 16 variables,
-~70 rows) and then updated in place with H, f, l, u and warm-started from its
+~70 rows) and then updated in place with H, f, lo, up and warm-started from its
 previous solution or active set. `solve` returns (w, ok); `ok` is False for every
 status other than solved, so the caller can count the failure and use its backup.
 The choice among them is made by measurement (benchmarks/bench_filter.py).
@@ -22,11 +22,11 @@ BIG = 1e20  # stands for an infinite bound in solvers that take finite arrays
 class Backend:
     name = "base"
 
-    def setup(self, h: np.ndarray, f: np.ndarray, a: np.ndarray, l: np.ndarray, u: np.ndarray,
+    def setup(self, h: np.ndarray, f: np.ndarray, a: np.ndarray, lo: np.ndarray, up: np.ndarray,
               lb: np.ndarray, ub: np.ndarray) -> None:
         raise NotImplementedError
 
-    def solve(self, h: np.ndarray | None, f: np.ndarray, l: np.ndarray, u: np.ndarray,
+    def solve(self, h: np.ndarray | None, f: np.ndarray, lo: np.ndarray, up: np.ndarray,
               lb: np.ndarray, ub: np.ndarray) -> tuple[np.ndarray, bool]:
         """Solve with new data (h None: unchanged Hessian); warm-started from the previous solve."""
         raise NotImplementedError
@@ -37,16 +37,17 @@ class DaqpBackend(Backend):
 
     name = "daqp"
 
-    def setup(self, h, f, a, l, u, lb, ub):
+    def setup(self, h, f, a, lo, up, lb, ub):
         import daqp
 
         self._n = len(f)
         self._model = daqp.Model()
         self._model.setup(np.ascontiguousarray(h), f, np.ascontiguousarray(a),
-                          np.concatenate([ub, u]), np.concatenate([lb, l]), np.zeros(len(f) + len(l), dtype=np.int32))
+                          np.concatenate([ub, up]), np.concatenate([lb, lo]),
+                          np.zeros(len(f) + len(lo), dtype=np.int32))
 
-    def solve(self, h, f, l, u, lb, ub):
-        bu, bl = np.concatenate([ub, u]), np.concatenate([lb, l])
+    def solve(self, h, f, lo, up, lb, ub):
+        bu, bl = np.concatenate([ub, up]), np.concatenate([lb, lo])
         if h is None:
             self._model.update(f=f, bupper=bu, blower=bl)
         else:
@@ -60,7 +61,7 @@ class OsqpBackend(Backend):
 
     name = "osqp"
 
-    def setup(self, h, f, a, l, u, lb, ub):
+    def setup(self, h, f, a, lo, up, lb, ub):
         import osqp
         from scipy import sparse
 
@@ -73,13 +74,13 @@ class OsqpBackend(Backend):
         self._solver = osqp.OSQP()
         with contextlib.redirect_stdout(io.StringIO()):
             self._solver.setup(P=upper_triangle(h), q=f, A=sparse.csc_matrix(a_full),
-                               l=np.concatenate([lb, l]), u=np.concatenate([ub, u]), verbose=False,
+                               l=np.concatenate([lb, lo]), u=np.concatenate([ub, up]), verbose=False,
                                **OsqpSettings(eps_abs=1e-6, eps_rel=1e-6, max_iter=4000).as_kwargs())
 
-    def solve(self, h, f, l, u, lb, ub):
+    def solve(self, h, f, lo, up, lb, ub):
         if h is not None:
             self._solver.update(Px=self._upper(h).data)
-        self._solver.update(q=f, l=np.concatenate([lb, l]), u=np.concatenate([ub, u]))
+        self._solver.update(q=f, l=np.concatenate([lb, lo]), u=np.concatenate([ub, up]))
         with contextlib.redirect_stdout(io.StringIO()):
             res = self._solver.solve(raise_error=False)
         return np.asarray(res.x), res.info.status_val == 1
@@ -90,21 +91,30 @@ class ProxsuiteBackend(Backend):
 
     name = "proxsuite"
 
-    def setup(self, h, f, a, l, u, lb, ub):
+    def setup(self, h, f, a, lo, up, lb, ub):
         import proxsuite
 
         self._px = proxsuite.proxqp
-        self._qp = proxsuite.proxqp.dense.QP(len(f), 0, len(l), True)
+        self._qp = proxsuite.proxqp.dense.QP(len(f), 0, len(lo), True)
         s = self._qp.settings
-        s.eps_abs, s.eps_rel, s.verbose = 1e-9, 0.0, False
+        s.eps_abs, s.verbose = 1e-9, False
         s.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-        self._qp.init(h, f, None, None, a, _finite(l), _finite(u), lb, _finite(ub))
+        # proxsuite keeps references to the arrays it is given: hold them for the solver's lifetime
+        self._keep = (h.copy(), f.copy(), np.zeros((0, len(f))), np.zeros(0), np.array(a), _finite(lo), _finite(up),
+                      lb.copy(), _finite(ub))
+        self._qp.init(*self._keep)
+        self._fresh = True  # proxsuite 0.8 segfaults on update() before the first solve(): solve the setup data
 
-    def solve(self, h, f, l, u, lb, ub):
-        if h is None:
-            self._qp.update(g=f, l=_finite(l), u=_finite(u), l_box=lb, u_box=_finite(ub))
-        else:
-            self._qp.update(H=h, g=f, l=_finite(l), u=_finite(u), l_box=lb, u_box=_finite(ub))
+    def solve(self, h, f, lo, up, lb, ub):
+        if self._fresh:
+            self._qp.solve()
+            self._fresh = False
+        data = dict(g=f.copy(), l=_finite(lo), u=_finite(up), l_box=lb.copy(), u_box=_finite(ub))
+        if h is not None:
+            data["H"] = h.copy()
+            self._h = data["H"]
+        self._data = data  # held, as in setup
+        self._qp.update(**data)
         self._qp.solve()
         ok = self._qp.results.info.status == self._px.QPSolverOutput.PROXQP_SOLVED
         return np.array(self._qp.results.x), ok
@@ -115,21 +125,20 @@ class PiqpBackend(Backend):
 
     name = "piqp"
 
-    def setup(self, h, f, a, l, u, lb, ub):
+    def setup(self, h, f, a, lo, up, lb, ub):
         import piqp
 
         self._piqp = piqp
         self._solver = piqp.DenseSolver()
-        self._solver.settings.eps_abs = 1e-9
-        self._solver.settings.eps_rel = 1e-10
-        self._solver.setup(np.asfortranarray(h), f, None, None, np.asfortranarray(a), _finite(l), _finite(u), lb,
-                           _finite(ub))
+        self._solver.settings.eps_abs = 1e-8
+        self._solver.settings.eps_rel = 1e-9
+        self._solver.setup(np.asfortranarray(h), f, None, None, np.asfortranarray(a), lo, up, lb, ub)
 
-    def solve(self, h, f, l, u, lb, ub):
+    def solve(self, h, f, lo, up, lb, ub):
         if h is None:
-            self._solver.update(c=f, h_l=_finite(l), h_u=_finite(u), x_l=lb, x_u=_finite(ub))
+            self._solver.update(c=f, h_l=lo, h_u=up, x_l=lb, x_u=ub)
         else:
-            self._solver.update(P=np.asfortranarray(h), c=f, h_l=_finite(l), h_u=_finite(u), x_l=lb, x_u=_finite(ub))
+            self._solver.update(P=np.asfortranarray(h), c=f, h_l=lo, h_u=up, x_l=lb, x_u=ub)
         status = self._solver.solve()
         return np.array(self._solver.result.x), status == self._piqp.PIQP_SOLVED
 

@@ -210,6 +210,11 @@ class SafetyFilter:
 
     def act(self, obs: Observation) -> tuple[float, Info]:
         delta_sac, info_sac = self.sac.act(obs)
+        delta, info = self.filter(obs, delta_sac)
+        return delta, {**info_sac, **info}
+
+    def filter(self, obs: Observation, delta_sac: float) -> tuple[float, Info]:
+        """The certified command for a proposed learned command delta_SAC (the safety-filter interface)."""
         u, slack, flags = self.solve(obs, delta_sac)
         b = self.select(obs).bounds
         # exact bounds on the output whatever the solver returned (it is within its tolerance)
@@ -229,7 +234,7 @@ class SafetyFilter:
         counts["slack_active"] += slack_active
         counts["solver_failed"] += flags["solver_failed"]
         counts["backup_used"] += flags["backup_used"]
-        return delta, {**info_sac, "delta_sac": delta_sac, "intervention": intervention,
+        return delta, {"delta_sac": delta_sac, "intervention": intervention,
                        "slack": slack if np.isfinite(slack) else 0.0, "slack_active": slack_active,
                        "constrained": flags["constrained"], "solver_failed": flags["solver_failed"],
                        "backup_used": flags["backup_used"], "e_max_m": b.e_max_m, "rate_max_rad": b.rate_max_rad}

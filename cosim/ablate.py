@@ -2,7 +2,7 @@
 
 A suite is a folder of scenario files, a YAML file listing them (`scenarios: [...]`,
 relative to the suite file), or one scenario file. Each (scenario, controller, scheduler, SAC seed) is one
-cell of the shared batch runner; only the hybrid varies with the scheduler. Writes
+cell of the shared batch runner; only the hybrid and the filter vary with the scheduler. Writes
 `results.json`, `results.md` and plots (lambda(t), e_y(t) per variant; a chart of
 RMSE, max|e_y| and divergences per scheduler and scenario).
 """
@@ -21,7 +21,7 @@ from cosim.batch import Cell, run_cells
 from cosim.errors import CosimError
 from cosim.scenario import load_scenario
 
-SCHEDULED = ("hybrid",)  # controllers whose command depends on the scheduler
+SCHEDULED = ("hybrid", "filter")  # controllers whose command depends on the scheduler
 
 
 @dataclass(frozen=True)
@@ -73,7 +73,7 @@ def plan_cells(plan: AblationPlan) -> list[Cell]:
     for path in plan.scenarios:
         for kind in plan.controllers:
             schedulers = plan.schedulers if kind in SCHEDULED else ("-",)
-            seeds = plan.seeds if kind in ("sac", "hybrid") else (None,)
+            seeds = plan.seeds if kind in ("sac", *SCHEDULED) else (None,)
             for sched in schedulers:
                 for seed in seeds:
                     sets = [*plan.overrides, f"controller.kind={kind}"]

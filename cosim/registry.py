@@ -42,11 +42,19 @@ def build_hybrid(scenario) -> Controller:
     return HybridController(build_mpc(scenario), build_sac(scenario))
 
 
+def build_filter(scenario) -> Controller:
+    from controllers.safety_filter import SafetyFilter
+
+    c = scenario.controller
+    return SafetyFilter(scenario.params(), c.mpc, build_sac(scenario), c.filter, v2x_adapted=c.mpc.v2x_adapted)
+
+
 CONTROLLERS: dict[str, Callable[..., Controller]] = {
     "pid": build_pid,
     "mpc": build_mpc,
     "sac": build_sac,
     "hybrid": build_hybrid,
+    "filter": build_filter,
 }
 
 
@@ -56,7 +64,7 @@ def build_controller(scenario) -> Controller:
 
 def preview_steps(scenario) -> int:
     """How many curvature samples ahead the controller uses (the MPC horizon, else 1)."""
-    return scenario.controller.mpc.horizon if scenario.controller.kind in ("mpc", "hybrid") else 1
+    return scenario.controller.mpc.horizon if scenario.controller.kind in ("mpc", "hybrid", "filter") else 1
 
 
 def build_scheduler(scenario) -> Scheduler:

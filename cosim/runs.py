@@ -35,9 +35,9 @@ def episode_entry(scenario: Scenario, result: EpisodeResult) -> dict[str, Any]:
         "x0": list(result.spec.x0),
         "seed": result.spec.seed,
     }
-    if scenario.controller.kind in ("sac", "hybrid"):
+    if scenario.controller.kind in ("sac", "hybrid", "filter"):
         entry["sac_seed"] = scenario.controller.sac.seed
-    if scenario.controller.kind == "hybrid":
+    if scenario.controller.kind in ("hybrid", "filter"):
         entry["scheduler"] = scenario.scheduler.kind
     entry.update(result.metrics)
     if result.summary:

@@ -19,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from controllers.mpc import MpcConfig
 from controllers.pid import PidGains
+from controllers.safety_filter import FilterConfig
 from controllers.schedulers.variants import SchedulerConfig
 from controllers.vehicle import VehicleParams
 from cosim.errors import CosimError
@@ -86,12 +87,13 @@ class SacConfig(Strict):
 
 
 class ControllerConfig(Strict):
-    """`kind` selects the controller; each kind reads its own section (the hybrid reads mpc and sac)."""
+    """`kind` selects the controller; each kind reads its own section (hybrid: mpc, sac; filter: mpc, sac, filter)."""
 
     kind: str = "mpc"
     pid: PidGains = PidGains()
     mpc: MpcConfig = MpcConfig()
     sac: SacConfig = SacConfig()
+    filter: FilterConfig = FilterConfig()
 
     @field_validator("kind")
     @classmethod
