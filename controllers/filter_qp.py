@@ -100,8 +100,12 @@ class FilterQp:
             [ey_u, e * np.ones((n, 1))],
             [hf @ t_u, -np.ones((mf, 1))],
         ])
+        self._a_u = np.ascontiguousarray(self.a[:, :-1])
         self.rhs_z = np.vstack([ey_z, hf @ (t_z - ss)])  # the z-dependent part of the e_y and terminal rows
         self.m_f = mf
+        r, inf_n = bounds.rate_max_rad, np.full(n, np.inf)
+        self._lo = np.concatenate([np.full(n, -r), -inf_n, np.full(n, -e), np.full(mf, -np.inf)])
+        self._up = np.concatenate([np.full(n, r), np.full(n, e), inf_n, np.zeros(mf)])
         self.lb = np.concatenate([np.full(n, -bounds.delta_max_rad), [0.0]])
         self.ub = np.concatenate([np.full(n, bounds.delta_max_rad), [np.inf]])
         self.hessian = np.zeros((n + 1, n + 1))
@@ -122,17 +126,14 @@ class FilterQp:
 
     def row_bounds(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """l, u of the general rows at z."""
-        n, b = self.n, self.bounds
+        n = self.n
         c = self.rhs_z @ z
-        c_ey, c_t = c[:n], c[n:]
-        rate_l = np.full(n, -b.rate_max_rad)
-        rate_u = np.full(n, b.rate_max_rad)
-        rate_l[0] += z[-2]
-        rate_u[0] += z[-2]
-        f = self.terminal_scale(float(z[4 + n - 1]))
-        inf_n, inf_t = np.full(n, np.inf), np.full(self.m_f, np.inf)
-        lo = np.concatenate([rate_l, -inf_n, -b.e_max_m - c_ey, -inf_t])
-        up = np.concatenate([rate_u, b.e_max_m - c_ey, inf_n, f - c_t])
+        lo, up = self._lo.copy(), self._up.copy()
+        lo[0] += z[-2]
+        up[0] += z[-2]
+        up[n : 2 * n] -= c[:n]
+        lo[2 * n : 3 * n] -= c[:n]
+        up[3 * n :] = self.terminal_scale(float(z[4 + n - 1])) - c[n:]
         return lo, up
 
     def cost(self, z: np.ndarray, mu_w: float, delta_sac: float) -> tuple[np.ndarray, np.ndarray]:
@@ -151,8 +152,7 @@ class FilterQp:
 
     def satisfied(self, u: np.ndarray, lo: np.ndarray, up: np.ndarray) -> bool:
         """Whether the plan (with s = 0) satisfies every constraint."""
-        b = self.bounds
-        if np.any(np.abs(u) > b.delta_max_rad):
+        if np.abs(u).max() > self.bounds.delta_max_rad:
             return False
-        g = self.a[:, :-1] @ u
-        return bool(np.all(g >= lo) and np.all(g <= up))
+        g = self._a_u @ u
+        return bool((g >= lo).all() and (g <= up).all())

@@ -164,7 +164,7 @@ class SafetyFilter:
         lambda >= lambda_pass: delta_SAC itself is tried first (delta_0 fixed, MPC cost for the rest);
         if that plan needs no slack it is applied exactly, else the QP with mu_w(lambda_pass) projects it.
         """
-        qp = self.select(obs)
+        qp = self._last_qp = self.select(obs)
         z = self._stack(obs).copy()
         lam = float(obs.authority)
         passing = lam >= self.config.lambda_pass
@@ -216,12 +216,14 @@ class SafetyFilter:
     def filter(self, obs: Observation, delta_sac: float) -> tuple[float, Info]:
         """The certified command for a proposed learned command delta_SAC (the safety-filter interface)."""
         u, slack, flags = self.solve(obs, delta_sac)
-        b = self.select(obs).bounds
+        b = self._last_qp.bounds
         # exact bounds on the output whatever the solver returned (it is within its tolerance)
         lo = max(-b.delta_max_rad, obs.delta_prev_rad - b.rate_max_rad)
         hi = min(b.delta_max_rad, obs.delta_prev_rad + b.rate_max_rad)
         delta = float(min(max(u[0], lo), hi)) if lo <= hi else float(np.clip(obs.delta_prev_rad, -b.delta_max_rad,
                                                                               b.delta_max_rad))
+        while abs(delta - obs.delta_prev_rad) > b.rate_max_rad:  # the bound also in floating point: step by ulps
+            delta = float(np.nextafter(delta, obs.delta_prev_rad))
         u = u.copy()
         u[0] = delta
         self._plan = u

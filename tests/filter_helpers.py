@@ -1,0 +1,71 @@
+"""Shared pieces of the safety-filter tests: the nominal loop, feasible random states, SAC command modes."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.base import Observation
+from controllers.mpc import MpcWeights
+from controllers.sac.inference import SacActor
+from controllers.sac.policy import SacController
+from controllers.safety_filter import SLACK_ACTIVE_TOL, FilterConfig, SafetyFilter
+from controllers.vehicle import DELTA_MAX_RAD, VehicleParams, discrete_model
+
+PARAMS = VehicleParams()
+MODEL = discrete_model(PARAMS)
+N = MpcWeights().horizon
+STRAIGHT = np.zeros(N)
+
+
+def make_filter(config: FilterConfig = FilterConfig(), seed: int = 0, v2x_adapted: bool = False) -> SafetyFilter:
+    """The filter around the committed SAC actor of `seed`."""
+    sac = SacController(SacActor.for_seed(seed), PARAMS)
+    return SafetyFilter(PARAMS, MpcWeights(), sac, config, v2x_adapted=v2x_adapted)
+
+
+def obs(x, delta_prev=0.0, lam=12.0, kappa=STRAIGHT, mu=None) -> Observation:
+    return Observation(x=np.asarray(x, dtype=float), delta_prev_rad=float(delta_prev), kappa_preview=kappa,
+                       authority=lam, mu_estimate=mu)
+
+
+def feasible_states(f: SafetyFilter, count: int, rng: np.random.Generator) -> list[tuple[np.ndarray, float]]:
+    """`count` random (x0, delta_prev) inside the filter's feasible set (the hard QP has a solution).
+
+    Drawn uniformly from a box wider than the set; kept when the exact-penalty QP (fast path
+    off) needs no slack, which for an exact penalty is feasibility of the hard problem.
+    """
+    lo = np.array([-0.85, -0.25, -1.5, -1.0, -DELTA_MAX_RAD])
+    hi = -lo
+    out = []
+    while len(out) < count:
+        v = rng.uniform(lo, hi)
+        f.reset()
+        _, slack, flags = f.solve(obs(v[:4], v[4], lam=0.0), 0.0)
+        if not flags["solver_failed"] and slack <= SLACK_ACTIVE_TOL:
+            out.append((v[:4], float(v[4])))
+    return out
+
+
+def sac_command(mode: str, x: np.ndarray, plan: np.ndarray | None, rng: np.random.Generator) -> float:
+    """random: uniform on [-delta_max, delta_max]; wrong_way: +-delta_max pushing e_y further out
+    (positive steering raises v_y and r, so e_y); adversarial: +-delta_max against the filter's own next input."""
+    if mode == "random":
+        return float(rng.uniform(-DELTA_MAX_RAD, DELTA_MAX_RAD))
+    if mode == "wrong_way":
+        return DELTA_MAX_RAD if x[0] >= 0 else -DELTA_MAX_RAD
+    nxt = 0.0 if plan is None else plan[1]
+    return -DELTA_MAX_RAD if nxt >= 0 else DELTA_MAX_RAD
+
+
+def run_nominal(f: SafetyFilter, x0, delta_prev, steps, mode, lam, rng):
+    """Closed loop on the nominal model; returns (max slack, worst |delta|, worst |d delta|, max |e_y|, counters)."""
+    x, d = np.array(x0, dtype=float), float(delta_prev)
+    f.reset()
+    worst = np.zeros(4)
+    for _ in range(steps):
+        ds = sac_command(mode, x, f._plan, rng)
+        d_new, info = f.filter(obs(x, d, lam), ds)
+        worst = np.maximum(worst, [info["slack"], abs(d_new), abs(d_new - d), abs(x[0])])
+        d = d_new
+        x = MODEL.step(x, d)
+    return worst, f.counters
