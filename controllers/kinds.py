@@ -22,6 +22,7 @@ from controllers.errors import ControllerError
 from controllers.mpc import MpcConfig
 from controllers.params import Params
 from controllers.pid import PidGains
+from controllers.safety_filter import FilterConfig
 from controllers.vehicle import VehicleParams
 
 
@@ -31,12 +32,13 @@ class SacConfig(Params):
 
 
 class ControllerConfig(Params):
-    """`kind` selects the controller; each kind reads its own section (the hybrid reads mpc and sac)."""
+    """`kind` selects the controller; each kind reads its own section (hybrid: mpc, sac; filter: mpc, sac, filter)."""
 
     kind: str = "mpc"
     pid: PidGains = PidGains()
     mpc: MpcConfig = MpcConfig()
     sac: SacConfig = SacConfig()
+    filter: FilterConfig = FilterConfig()
 
     @field_validator("kind")
     @classmethod
@@ -96,6 +98,13 @@ def build_hybrid(params: VehicleParams, config: ControllerConfig) -> Controller:
     return HybridController(build_mpc(params, config), build_sac(params, config))
 
 
+def build_filter(params: VehicleParams, config: ControllerConfig) -> Controller:
+    from controllers.safety_filter import SafetyFilter
+
+    return SafetyFilter(params, config.mpc, build_sac(params, config), config.filter,
+                        v2x_adapted=config.mpc.v2x_adapted)
+
+
 def _horizon(config: ControllerConfig) -> int:
     return config.mpc.horizon
 
@@ -105,6 +114,7 @@ CONTROLLERS: dict[str, ControllerKind] = {
     "mpc": ControllerKind(build_mpc, ablation_default=True, preview=_horizon),
     "sac": ControllerKind(build_sac, learned=True),
     "hybrid": ControllerKind(build_hybrid, scheduled=True, learned=True, ablation_default=True, preview=_horizon),
+    "filter": ControllerKind(build_filter, scheduled=True, learned=True, preview=_horizon),
 }
 
 

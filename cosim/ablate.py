@@ -2,7 +2,7 @@
 
 A suite is a folder of scenario files, a YAML file listing them (`scenarios: [...]`,
 relative to the suite file), or one scenario file. Each (scenario, controller, scheduler, SAC seed) is one
-cell of the shared batch runner; only the hybrid varies with the scheduler. Writes
+cell of the shared batch runner; only the hybrid and the filter vary with the scheduler. Writes
 `results.json`, `results.md` and plots (lambda(t), e_y(t) per variant; a chart of
 RMSE, max|e_y| and divergences per scheduler and scenario).
 """

@@ -109,6 +109,8 @@ def test_every_scenario_field_is_read(reads, tmp_path):
                            "road.traffic.warmup_s": 1.0, "road.weather": WEATHER, "v2x.channel.outages": OUTAGE,
                            "v2x.channel.latency_kind": kind}) for kind in ("exponential", "uniform")]
     runs += [short(wet, **{"plant.model": "nonlinear", "plant.substeps": 3})]
+    runs += [short(wet, **{"controller.kind": "filter", "controller.mpc.v2x_adapted": False}),
+             short(ROOT / "scenarios/corner_ics.yaml", **{"controller.kind": "filter"})]  # its QP binds here
     runs += [validate_scenario({**yaml.safe_load((ROOT / "scenarios/paper/nominal.yaml").read_text()),
                                 "steps": None, "duration_s": 1.0})]
     start()  # validation reads every field: only what the engine reads from here on counts

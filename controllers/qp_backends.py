@@ -1,0 +1,155 @@
+"""Dense QP solvers behind one small interface, for the safety filter's per-step QP.
+
+    min_w 1/2 w'H w + f'w   s.t.   lb <= w <= ub,   lo <= A w <= up
+
+Each backend is set up once with the problem's sparsity (dense here: 16 variables,
+~70 rows) and then updated in place with H, f, lo, up and warm-started from its
+previous solution or active set. `solve` returns (w, ok); `ok` is False for every
+status other than solved, so the caller can count the failure and use its backup.
+The choice among them is made by measurement (benchmarks/bench_filter.py).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+
+import numpy as np
+
+BIG = 1e20  # stands for an infinite bound in solvers that take finite arrays
+
+
+class Backend:
+    name = "base"
+
+    def setup(self, h: np.ndarray, f: np.ndarray, a: np.ndarray, lo: np.ndarray, up: np.ndarray,
+              lb: np.ndarray, ub: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def solve(self, h: np.ndarray | None, f: np.ndarray, lo: np.ndarray, up: np.ndarray,
+              lb: np.ndarray, ub: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Solve with new data (h None: unchanged Hessian); warm-started from the previous solve."""
+        raise NotImplementedError
+
+
+class DaqpBackend(Backend):
+    """DAQP (dual active set, made for MPC); its workspace keeps the last active set as the warm start."""
+
+    name = "daqp"
+
+    def setup(self, h, f, a, lo, up, lb, ub):
+        import daqp
+
+        self._n = len(f)
+        self._model = daqp.Model()
+        self._model.setup(np.ascontiguousarray(h), f, np.ascontiguousarray(a),
+                          np.concatenate([ub, up]), np.concatenate([lb, lo]),
+                          np.zeros(len(f) + len(lo), dtype=np.int32))
+
+    def solve(self, h, f, lo, up, lb, ub):
+        bu, bl = np.concatenate([ub, up]), np.concatenate([lb, lo])
+        if h is None:
+            self._model.update(f=f, bupper=bu, blower=bl)
+        else:
+            self._model.update(H=np.ascontiguousarray(h), f=f, bupper=bu, blower=bl)
+        x, _, exitflag, _ = self._model.solve()
+        return np.asarray(x), exitflag == 1
+
+
+class OsqpBackend(Backend):
+    """OSQP (eps 1e-6, polished, adaptive rho), warm-started from the previous x, y."""
+
+    name = "osqp"
+
+    def setup(self, h, f, a, lo, up, lb, ub):
+        import osqp
+        from scipy import sparse
+
+        from controllers.mpc import OsqpSettings, upper_triangle
+
+        n = len(f)
+        self._n = n
+        self._upper = upper_triangle
+        a_full = np.vstack([np.eye(n), a])
+        self._solver = osqp.OSQP()
+        with contextlib.redirect_stdout(io.StringIO()):
+            self._solver.setup(P=upper_triangle(h), q=f, A=sparse.csc_matrix(a_full),
+                               l=np.concatenate([lb, lo]), u=np.concatenate([ub, up]), verbose=False,
+                               **OsqpSettings(eps_abs=1e-6, eps_rel=1e-6, max_iter=4000).as_kwargs())
+
+    def solve(self, h, f, lo, up, lb, ub):
+        if h is not None:
+            self._solver.update(Px=self._upper(h).data)
+        self._solver.update(q=f, l=np.concatenate([lb, lo]), u=np.concatenate([ub, up]))
+        with contextlib.redirect_stdout(io.StringIO()):
+            res = self._solver.solve(raise_error=False)
+        return np.asarray(res.x), res.info.status_val == 1
+
+
+class ProxsuiteBackend(Backend):
+    """proxsuite's dense ProxQP with box constraints, warm-started with the previous result."""
+
+    name = "proxsuite"
+
+    def setup(self, h, f, a, lo, up, lb, ub):
+        import proxsuite
+
+        self._px = proxsuite.proxqp
+        self._qp = proxsuite.proxqp.dense.QP(len(f), 0, len(lo), True)
+        s = self._qp.settings
+        s.eps_abs, s.verbose = 1e-9, False
+        s.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        # proxsuite keeps references to the arrays it is given: hold them for the solver's lifetime
+        self._keep = (h.copy(), f.copy(), np.zeros((0, len(f))), np.zeros(0), np.array(a), _finite(lo), _finite(up),
+                      lb.copy(), _finite(ub))
+        self._qp.init(*self._keep)
+        self._fresh = True  # proxsuite 0.8 segfaults on update() before the first solve(): solve the setup data
+
+    def solve(self, h, f, lo, up, lb, ub):
+        if self._fresh:
+            self._qp.solve()
+            self._fresh = False
+        data = dict(g=f.copy(), l=_finite(lo), u=_finite(up), l_box=lb.copy(), u_box=_finite(ub))
+        if h is not None:
+            data["H"] = h.copy()
+            self._h = data["H"]
+        self._data = data  # held, as in setup
+        self._qp.update(**data)
+        self._qp.solve()
+        ok = self._qp.results.info.status == self._px.QPSolverOutput.PROXQP_SOLVED
+        return np.array(self._qp.results.x), ok
+
+
+class PiqpBackend(Backend):
+    """PIQP's dense interior-point solver (no warm start: interior-point methods restart each solve)."""
+
+    name = "piqp"
+
+    def setup(self, h, f, a, lo, up, lb, ub):
+        import piqp
+
+        self._piqp = piqp
+        self._solver = piqp.DenseSolver()
+        self._solver.settings.eps_abs = 1e-8
+        self._solver.settings.eps_rel = 1e-9
+        self._solver.setup(np.asfortranarray(h), f, None, None, np.asfortranarray(a), lo, up, lb, ub)
+
+    def solve(self, h, f, lo, up, lb, ub):
+        if h is None:
+            self._solver.update(c=f, h_l=lo, h_u=up, x_l=lb, x_u=ub)
+        else:
+            self._solver.update(P=np.asfortranarray(h), c=f, h_l=lo, h_u=up, x_l=lb, x_u=ub)
+        status = self._solver.solve()
+        return np.array(self._solver.result.x), status == self._piqp.PIQP_SOLVED
+
+
+def _finite(v: np.ndarray) -> np.ndarray:
+    return np.clip(v, -BIG, BIG)
+
+
+BACKENDS: dict[str, type[Backend]] = {
+    "daqp": DaqpBackend,
+    "osqp": OsqpBackend,
+    "proxsuite": ProxsuiteBackend,
+    "piqp": PiqpBackend,
+}
