@@ -1,0 +1,120 @@
+"""Each bad input the hardening review found: one line, exit 2, before any work (and never a wrong success)."""
+
+from __future__ import annotations
+
+import os
+import socket
+from pathlib import Path
+
+import pytest
+
+from cosim.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+NOMINAL = str(ROOT / "scenarios/paper/nominal.yaml")
+WET = str(ROOT / "scenarios/wet_curve.yaml")
+
+
+def one_line(capsys, argv, *needles):
+    code = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert code == 2, (code, err)
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    for needle in needles:
+        assert needle in err, (needle, err)
+    return err
+
+
+@pytest.mark.parametrize("item, needle", [
+    ("dt_s=.inf", "dt_s"), ("dt_s=1e308", "dt_s"), ("controller.mpc.r=1e308", "controller.mpc.r"),
+    ("controller.mpc.q_diag=[1e308, 5, 1, 2]", "q_diag"), ("vehicle.mass_kg=1e308", "vehicle.mass_kg"),
+    ("vehicle.vx_mps=1e308", "vehicle.vx_mps"), ("duration_s=.inf", "duration_s"),
+    ("initial_state.e_y=.nan", "initial_state.e_y"), ("initial_state.r=.inf", "initial_state.r"),
+    ("controller.pid.kp=.nan", "controller.pid.kp"), ("plant.process_noise_std=[0, .nan, 0, 0]", "process_noise_std"),
+    ("plant.stiffness_scale=.inf", "stiffness_scale"), ("steps=true", "boolean"), ("steps=1000000000000", "steps"),
+    ("repeats=1000000000", "repeats"), ("duration_s=1e-9", "duration_s"),
+])
+def test_absurd_numbers_are_one_line(capsys, tmp_path, item, needle):
+    sets = ["--set", "steps=null"] if item.startswith("duration_s") else []
+    one_line(capsys, ["run", NOMINAL, "--out", str(tmp_path / "o"), *sets, "--set", item], needle)
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_rain_intensity_must_be_finite_and_bounded(capsys, tmp_path):
+    one_line(capsys, ["run", WET, "--out", str(tmp_path / "o"), "--set",
+                      "road.weather.events=[{kind: rain, t_s: 0, intensity_mm_h: .inf}]"], "intensity_mm_h")
+
+
+def test_an_alias_bomb_is_refused_at_once(capsys, tmp_path):
+    lines = ["name: bomb", "a0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]"]
+    lines += [f"a{i}: &a{i} [*a{i - 1}, *a{i - 1}, *a{i - 1}, *a{i - 1}, *a{i - 1}, *a{i - 1}, *a{i - 1}, "
+              f"*a{i - 1}, *a{i - 1}, *a{i - 1}]" for i in range(1, 9)]
+    path = tmp_path / "bomb.yaml"
+    path.write_text("\n".join(lines) + "\ninitial_state: {e_y: *a8}\n")
+    one_line(capsys, ["run", str(path)], "expands to more than")
+
+
+def test_a_file_that_is_not_utf8(capsys, tmp_path):
+    path = tmp_path / "latin.yaml"
+    path.write_bytes("name: caf\xe9\n".encode("latin-1"))
+    one_line(capsys, ["run", str(path)], "not UTF-8")
+
+
+def test_out_that_is_a_file_or_unwritable_fails_before_the_run(capsys, tmp_path):
+    afile = tmp_path / "f"
+    afile.write_text("x")
+    one_line(capsys, ["run", NOMINAL, "--out", str(afile)], "is a file")
+    one_line(capsys, ["run", NOMINAL, "--out", str(tmp_path / ("n" * 300))], "cannot write")
+    if os.geteuid() != 0:  # root writes anywhere
+        ro = tmp_path / "ro"
+        ro.mkdir(mode=0o500)
+        one_line(capsys, ["run", NOMINAL, "--out", str(ro / "x")], "cannot write")
+
+
+def test_world_on_a_busy_or_malformed_endpoint(capsys):
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        one_line(capsys, ["world", WET, "--listen", f"tcp/127.0.0.1:{port}"], "--listen")
+    one_line(capsys, ["world", WET, "--listen", "nonsense"], "--listen")
+
+
+def test_ablate_with_no_controllers(capsys, tmp_path):
+    one_line(capsys, ["ablate", NOMINAL, "--controllers", "", "--out", str(tmp_path)], "at least one")
+
+
+def test_gui_through_set_checks_the_display_at_once(capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    one_line(capsys, ["run", WET, "--set", "road.gui=true"], "DISPLAY")
+
+
+def test_set_reaches_list_items(tmp_path):
+    from cosim.scenario import load_scenario
+
+    sc = load_scenario(WET, ["v2x.rsus.0.rate_hz=5"])
+    assert sc.v2x.rsus[0].rate_hz == 5.0
+
+
+def test_a_reused_out_folder_keeps_no_file_of_the_last_run(tmp_path):
+    out = tmp_path / "o"
+    assert main(["run", NOMINAL, "--out", str(out), "--set", "steps=5"]) == 0
+    assert (out / "fig1.png").exists()
+    (out / "notes.txt").write_text("mine")  # a file the user put there stays
+    assert main(["run", NOMINAL, "--out", str(out), "--set", "steps=5", "--set", "outputs.plot=false"]) == 0
+    assert not (out / "fig1.png").exists() and (out / "notes.txt").read_text() == "mine"
+
+
+def test_source_rates_are_bounded(capsys):
+    one_line(capsys, ["run", WET, "--set", "v2x.spoofers=[{s_range_m: [0, 10], rate_hz: 10000000}]"], "rate_hz")
+
+
+def test_every_output_is_strict_json(tmp_path):
+    import json
+
+    out = tmp_path / "o"
+    assert main(["run", NOMINAL, "--out", str(out), "--set", "steps=5", "--set", "initial_state.e_y=40"]) == 0
+
+    def refuse(name):
+        raise ValueError(name)
+    json.loads((out / "metrics.json").read_text(), parse_constant=refuse)
