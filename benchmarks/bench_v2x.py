@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -31,6 +32,13 @@ def timed(scenario, world=embedded_world) -> float:
 
 
 def split_rate(overrides: list[str], cpu: int | None) -> float:
+    import tempfile
+
+    from cosim.v2x_keys import Keyring
+
+    keys = Path(tempfile.mkdtemp(prefix="cosim-keys-")) / "keys.json"
+    Keyring.generate(load_scenario("scenarios/wet_curve.yaml", overrides).v2x).save(keys)
+    overrides = [*overrides, f"v2x.keys={keys}"]  # both processes hold the run's keys
     scenario = load_scenario("scenarios/wet_curve.yaml", overrides)
     proc, endpoint = spawn_world("scenarios/wet_curve.yaml", overrides, cpu=cpu)
     session = open_session(connect=[endpoint])

@@ -66,7 +66,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     specs = scenario.episodes()
     interrupted = None
     try:
-        with world_factory(args, overrides) as world:
+        with world_factory(args, overrides, scenario) as world:
             for spec in progress(specs, desc=scenario.name, disable=len(specs) < 4):
                 results.append(run_episode(scenario, spec, world))
     except EpisodeInterrupted as exc:  # Ctrl-C: keep what ran, the interrupted episode's partial trace too
@@ -118,7 +118,7 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
 
 
 @contextlib.contextmanager
-def world_factory(args: argparse.Namespace, overrides: list[str]):
+def world_factory(args: argparse.Namespace, overrides: list[str], scenario):
     """Where the episodes' worlds live: here (`embedded_world`), or a world process (--split, --connect)."""
     from cosim.world import RemoteWorld, embedded_world
 
@@ -126,6 +126,7 @@ def world_factory(args: argparse.Namespace, overrides: list[str]):
         yield embedded_world
         return
     from cosim.split import spawn_world
+    from cosim.v2x_keys import Keyring
     from v2x.affinity import one_core
     from v2x.errors import V2XError
     from v2x.sessions import open_session
@@ -133,6 +134,17 @@ def world_factory(args: argparse.Namespace, overrides: list[str]):
     with contextlib.ExitStack() as stack:
         proc = None
         endpoint = args.connect
+        keys = None
+        if args.split and scenario.v2x.enabled and scenario.v2x.keys is None:
+            # the run's keys, for this process and the world process only (a folder only this user can read)
+            import shutil
+            import tempfile
+
+            folder = Path(tempfile.mkdtemp(prefix="cosim-keys-"))
+            stack.callback(shutil.rmtree, folder, ignore_errors=True)
+            keys = Keyring.generate(scenario.v2x)
+            keys.save(folder / "keys.json")
+            overrides = [*overrides, f"v2x.keys={folder / 'keys.json'}"]
         if args.split:  # both processes on one core: the lockstep alternates between them
             proc, endpoint = spawn_world(args.scenario, overrides, cpu=stack.enter_context(one_core()))
         try:
@@ -141,7 +153,7 @@ def world_factory(args: argparse.Namespace, overrides: list[str]):
             except V2XError as exc:
                 raise CosimError(f"--connect {endpoint}: {exc}") from None
             try:
-                yield RemoteWorld(session)
+                yield RemoteWorld(session, keys)
             finally:
                 session.close()
         finally:
@@ -159,6 +171,20 @@ def stop_child(proc: subprocess.Popen, grace_s: float = 1.0) -> None:
             return
         except subprocess.TimeoutExpired:
             continue
+
+
+def _cmd_keys(args: argparse.Namespace) -> int:
+    from cosim.scenario import load_scenario
+    from cosim.v2x_keys import Keyring
+
+    scenario = load_scenario(args.scenario, args.set)
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise CosimError(f"{out}: exists (give --force to replace the keys it holds)")
+    Keyring.generate(scenario.v2x).save(out)
+    print(f"keys for {len(Keyring.generate(scenario.v2x).secrets)} sources of {scenario.name}: {out} "
+          "(owner-only; give both sides `--set v2x.keys=FILE`)")
+    return 0
 
 
 def _cmd_world(args: argparse.Namespace) -> int:
@@ -201,6 +227,13 @@ def build_parser() -> argparse.ArgumentParser:
     world.add_argument("--listen", default="tcp/127.0.0.1:7447", metavar="ENDPOINT")
     world.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     world.set_defaults(func=_cmd_world)
+
+    keys = sub.add_parser("keys", help="a key file for a scenario's V2X sources (split mode across hosts)")
+    keys.add_argument("scenario")
+    keys.add_argument("out", help="the key file to write (owner-only permissions)")
+    keys.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    keys.add_argument("--force", action="store_true", help="replace an existing key file")
+    keys.set_defaults(func=_cmd_keys)
 
     rep = sub.add_parser("reproduce", help="the paper's Tables 2-5 and Fig. 1 as degenerate scenarios")
     rep.add_argument("--out", default="runs/reproduce")

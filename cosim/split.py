@@ -198,8 +198,10 @@ def serve_episode(scenario: Scenario, spec: EpisodeSpec, session) -> None:
                     publisher.wait_ready()
                 except V2XError as exc:
                     raise CosimError(f"v2x: the bus did not come up: {exc}") from None
+                from cosim.v2x_keys import Keyring, require_key_file
+
                 world_side = WorldSideV2X(cfg, road.route_geometry(), road.lane_frictions(), scenario.road.weather,
-                                          spec.seed, publisher)
+                                          spec.seed, publisher, Keyring.load(require_key_file(cfg), cfg).signers(cfg))
                 road.add_step_listener(world_side.step)
         except CosimError as exc:
             return fail(-1, exc)

@@ -2,16 +2,18 @@
 
 Roadside units are placed by route position (`at_s_m`, `lateral_m`) and watch route
 edges by id; the SUMO route geometry turns that into the v2x package's plain
-configuration when the episode starts. Every legitimate source signs with an
-Ed25519 key derived from `key_seed`; the ego's trust list is exactly those keys.
-Spoofers sign with keys nobody trusts.
+configuration when the episode starts. Every source signs with an Ed25519 key of
+its own that nothing in the scenario determines (`cosim.v2x_keys`); the ego trusts the
+legitimate ones, each only for its message kind and station ids. Spoofers sign with
+keys nobody trusts.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Annotated
 
-from pydantic import Field
+from pydantic import Field, ValidationInfo, field_validator
 
 from controllers.params import Params
 from v2x.bus import BusConfig
@@ -36,7 +38,6 @@ class RsuSpec(Params):
     mu_noise_sigma: float = Field(0.05, ge=0, le=1)
     warn_below_mu: float | None = Field(None, gt=0)
     validity_duration_s: float = Field(600.0, gt=0, description="DENM validity (ETSI's default: 600 s)")
-    key_seed: str | None = None  # None: "cosim-<name>"
 
 
 class SpooferSpec(Params):
@@ -44,7 +45,6 @@ class SpooferSpec(Params):
 
     name: str = Field("spoofer", pattern=r"^[A-Za-z0-9_-]+$")
     station_id: Annotated[int, Field(ge=0, le=2**32 - 1)] = 666
-    key_seed: str = "untrusted-spoofer"
     s_range_m: tuple[float, float] = Field(description="the stretch of route it claims is dry")
     mu: float = Field(1.0, ge=0, le=2)
     rate_hz: float = Field(10.0, gt=0, le=100.0)  # a scenario's attacker, like every source, is rate-bounded
@@ -56,12 +56,18 @@ class V2XConfig(Params):
     preview_m: float = Field(150.0, gt=0, description="friction ahead counts within this distance")
     rsus: tuple[RsuSpec, ...] = ()
     vehicles: VehicleReporterConfig | None = VehicleReporterConfig()
-    vehicles_key_seed: str = "cosim-vehicles"
     weather_service: WeatherServiceConfig | None = WeatherServiceConfig()
-    weather_key_seed: str = "cosim-weather"
     weather_radius_m: float = Field(300.0, gt=0, description="the service reports the worst surface this far ahead")
     channel: ChannelConfig = ChannelConfig()
     spoofers: tuple[SpooferSpec, ...] = ()
     verifier: VerifierConfig = VerifierConfig()
     world_model: WorldModelConfig = WorldModelConfig()
     bus: BusConfig = BusConfig()
+    keys: Path | None = Field(None, description="the run's key file (`cosim keys`); None: fresh keys from the OS "
+                                                "for every run in this process; split mode across hosts needs one")
+
+    @field_validator("keys")
+    @classmethod
+    def _beside_the_scenario(cls, path: Path | None, info: ValidationInfo) -> Path | None:
+        base = (info.context or {}).get("base_dir")
+        return path if path is None or path.is_absolute() or base is None else (Path(base) / path).resolve()

@@ -23,7 +23,7 @@ import numpy as np
 from controllers.schedulers.base import FrictionAhead, WeatherNow
 from cosim.errors import CosimError
 from cosim.v2x_config import V2XConfig
-from cosim.v2x_sources import SOURCES, SourceContext, declared_sources, key_seeds
+from cosim.v2x_sources import SOURCES, SourceContext
 from cosim.weather import WeatherTimeline
 from v2x.bus import BusPublisher, BusSubscriber
 from v2x.channel import ChannelModel
@@ -48,14 +48,13 @@ class WorldSideV2X:
     """
 
     def __init__(self, config: V2XConfig, route, lane_frictions: Mapping[str, float], weather: WeatherTimeline,
-                 seed: int, publisher: BusPublisher) -> None:
+                 seed: int, publisher: BusPublisher, signers: Mapping[str, Signer]) -> None:
         self.config, self.weather, self._lane_mu = config, weather, lane_frictions
         self.route = route
         self._profiles = [(span, self.weather.profile(span.edge_id, (span.s0_m, span.s1_m)))
                           for span in route.lanes if not span.internal]  # compiled once: read every step
         context = SourceContext(route, lane_frictions, self.weather_state, seed)
         self.sources = [source for kind in SOURCES.values() for source in kind.build(config, context)]
-        signers = {d.name: Signer.from_seed(d.name, d.key_seed) for d in declared_sources(config)}
         self.side = PublisherSide(signers, ChannelModel(config.channel, seed), publisher)
         self.last_counts: dict[str, int] = {}  # frames per source of the last step: its lockstep marker
 
@@ -135,9 +134,8 @@ class EgoV2X:
     subscriber closes it.
     """
 
-    def __init__(self, config: V2XConfig, route, subscriber: BusSubscriber) -> None:
+    def __init__(self, config: V2XConfig, route, subscriber: BusSubscriber, trust: TrustList) -> None:
         self.config = config
-        trust = TrustList.from_seeds(key_seeds(config))
         locate = RouteLocator(route)
 
         def distance_to_road(x: float, y: float) -> float:

@@ -1,7 +1,7 @@
 """V2X source kinds: what both processes know of each source from the scenario, and what it sends.
 
 `SOURCES` maps a source kind to two functions. `declare(config)` lists its sources (name,
-message kind, key seed, whether the ego trusts it) from the scenario alone, so the world
+message kind, the station ids it speaks for, whether the ego trusts it) from the scenario alone, so the world
 process (signers, bus) and the ego process (trust list, bus) agree without talking.
 `build(config, context)` makes, on the world side, one callable per source that turns the
 step's SUMO sample into its outgoing messages. Adding a source kind is one v2x source class,
@@ -38,7 +38,7 @@ class Declared:
 
     name: str
     kind: MessageKind
-    key_seed: str
+    station_ids: frozenset[int] | None = None  # those it may speak for; None: any (vehicles share one key)
     trusted: bool = True
 
 
@@ -60,11 +60,6 @@ class SourceKind:
 
 def declared_sources(config: V2XConfig) -> list[Declared]:
     return [d for kind in SOURCES.values() for d in kind.declare(config)]
-
-
-def key_seeds(config: V2XConfig) -> dict[str, str]:
-    """Source name -> key seed of every legitimate source: the ego's trust list."""
-    return {d.name: d.key_seed for d in declared_sources(config) if d.trusted}
 
 
 def source_kinds(config: V2XConfig) -> dict[str, MessageKind]:
@@ -148,14 +143,13 @@ def _spoofers(config: V2XConfig, ctx: SourceContext) -> list[Source]:
 
 SOURCES: dict[str, SourceKind] = {
     "rsus": SourceKind(
-        lambda c: [Declared(r.name, MessageKind.DENM, r.key_seed or f"cosim-{r.name}") for r in c.rsus], _rsus),
+        lambda c: [Declared(r.name, MessageKind.DENM, frozenset({r.station_id})) for r in c.rsus], _rsus),
     "vehicles": SourceKind(
-        lambda c: [] if c.vehicles is None else [Declared(c.vehicles.name, MessageKind.FRICTION,
-                                                          c.vehicles_key_seed)], _vehicles),
+        lambda c: [] if c.vehicles is None else [Declared(c.vehicles.name, MessageKind.FRICTION)], _vehicles),
     "weather_service": SourceKind(
-        lambda c: [] if c.weather_service is None else [Declared(c.weather_service.name, MessageKind.WEATHER,
-                                                                 c.weather_key_seed)], _weather),
+        lambda c: [] if c.weather_service is None else [
+            Declared(c.weather_service.name, MessageKind.WEATHER, frozenset({c.weather_service.station_id}))],
+        _weather),
     "spoofers": SourceKind(
-        lambda c: [Declared(s.name, MessageKind.FRICTION, s.key_seed, trusted=False) for s in c.spoofers],
-        _spoofers),
+        lambda c: [Declared(s.name, MessageKind.FRICTION, trusted=False) for s in c.spoofers], _spoofers),
 }

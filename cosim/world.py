@@ -24,6 +24,7 @@ from cosim.road import Road
 from cosim.roads import build_road
 from cosim.scenario import EpisodeSpec, Scenario
 from cosim.split import RemoteRoad, split_bus_config
+from cosim.v2x_keys import Keyring, require_key_file
 from cosim.v2x_link import EgoV2X, WorldSideV2X
 from cosim.v2x_sources import source_kinds
 from v2x.bus import BusSubscriber
@@ -54,16 +55,19 @@ def embedded_world(scenario: Scenario, spec: EpisodeSpec, stack: contextlib.Exit
     except V2XError as exc:
         raise CosimError(f"v2x: cannot open the Zenoh bus: {exc}") from None
     route = road.route_geometry()
-    world_side = WorldSideV2X(cfg, route, road.lane_frictions(), scenario.road.weather, spec.seed, bus.publisher)
+    keys = Keyring.for_run(cfg)  # fresh from the OS unless the scenario names a key file
+    world_side = WorldSideV2X(cfg, route, road.lane_frictions(), scenario.road.weather, spec.seed, bus.publisher,
+                              keys.signers(cfg))
     road.add_step_listener(world_side.step)
-    return World(road, EgoV2X(cfg, route, bus.subscriber))
+    return World(road, EgoV2X(cfg, route, bus.subscriber, keys.trust_list(cfg)))
 
 
 class RemoteWorld:
     """Split mode, ego side: each episode's world is served by `cosim world` over ``session``."""
 
-    def __init__(self, session) -> None:
-        self.session = session
+    def __init__(self, session, keys: Keyring | None = None) -> None:
+        """``keys``: the run's keyring (``--split`` makes one); None: the scenario's ``v2x.keys`` file."""
+        self.session, self.keys = session, keys
 
     def __call__(self, scenario: Scenario, spec: EpisodeSpec, stack: contextlib.ExitStack) -> World:
         run_id = scenario.run_id(spec)
@@ -77,4 +81,5 @@ class RemoteWorld:
             subscriber.wait_ready()
         except V2XError as exc:
             raise CosimError(f"v2x: the bus did not come up: {exc}") from None
-        return World(road, EgoV2X(cfg, road.route_geometry(), subscriber))
+        keys = self.keys if self.keys is not None else Keyring.load(require_key_file(cfg), cfg)
+        return World(road, EgoV2X(cfg, road.route_geometry(), subscriber, keys.trust_list(cfg)))

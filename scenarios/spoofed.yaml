@@ -22,7 +22,7 @@ v2x:
   vehicles: {rate_hz: 10.0, equipped_share: 0.5}
   weather_service: null
   spoofers:
-    - {name: spoofer, station_id: 666, key_seed: untrusted-spoofer, s_range_m: [740.0, 1000.0], mu: 1.0, rate_hz: 20.0}
+    - {name: spoofer, station_id: 666, s_range_m: [740.0, 1000.0], mu: 1.0, rate_hz: 20.0}
 controller:
   kind: hybrid
   mpc: {v2x_adapted: true}

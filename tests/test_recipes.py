@@ -118,7 +118,7 @@ def test_recipe_add_a_v2x_source(monkeypatch):
     """Steps 2-3 of the recipe (a source and its SOURCES entry); its configuration is in code here."""
 
     def declare(config):
-        return [Declared("probe", MessageKind.FRICTION, "probe-key")]
+        return [Declared("probe", MessageKind.FRICTION, frozenset({4242}))]
 
     def build(config, ctx):
         def due(t_s: float, sample) -> list[Outgoing]:

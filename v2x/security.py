@@ -175,7 +175,9 @@ class VerifierConfig(Params):
     friction_report_validity_s: float = Field(2.0, gt=0.0, description="age after which a FrictionReport is stale")
     max_clock_skew_s: float = Field(0.5, ge=0.0, description="how far in the future a timestamp may lie")
     max_transit_s: float = Field(5.0, gt=0.0, description="age of the envelope's send time after which it is stale")
-    replay_window: int = Field(4096, ge=1, description="sequence numbers remembered per sender")
+    # the bus bounds a sender to 64 frames a step (1 280/s), so within max_transit_s + skew (5.5 s) it has sent
+    # at most ~7 000: at this bound no number is forgotten while a replay of it could still be fresh
+    replay_window: int = Field(65_536, ge=1, description="sequence numbers remembered per sender (max_transit_s)")
 
     @model_validator(mode="after")
     def _mu_order(self) -> VerifierConfig:
@@ -201,23 +203,28 @@ def distance_from_point(x0_m: float, y0_m: float) -> Callable[[float, float], fl
 
 
 class _ReplayWindow:
-    """Sequence numbers seen for one sender: the highest, plus a set of the last ``size`` below it."""
+    """The sequence numbers one sender used within the transit window, with their (signed) send times.
 
-    def __init__(self, size: int) -> None:
-        self.size = size
-        self.highest = -1
-        self.seen: set[int] = set()
+    A replay is a sequence number seen before. Nothing is judged against a "highest so far": a
+    message whose send time lies beyond the transit window is stale whatever its number (the
+    freshness check), so only numbers sent within it are remembered, and one message with an
+    absurd number (2^32 - 1, say) cannot make later honest ones look old.
+    """
 
-    def check_and_add(self, seq: int) -> bool:
-        """True if ``seq`` is new (and record it); False for a replay or a sequence too old to judge."""
-        if seq <= self.highest - self.size or seq in self.seen:
+    def __init__(self, size: int, horizon_s: float) -> None:
+        self.size, self.horizon_s = size, horizon_s
+        self.seen: dict[int, float] = {}  # seq -> send time, in arrival order
+
+    def check_and_add(self, seq: int, send_time_s: float, now_s: float) -> bool:
+        """True if ``seq`` is new (and record it); False for a replay."""
+        if seq in self.seen:
             return False
-        self.seen.add(seq)
-        if seq > self.highest:
-            self.highest = seq
-            if len(self.seen) > 2 * self.size:  # prune lazily, amortised O(1)
-                floor = self.highest - self.size
-                self.seen = {s for s in self.seen if s > floor}
+        self.seen[seq] = send_time_s
+        if len(self.seen) > self.size:  # prune what is past the window, then the oldest beyond the bound
+            floor = now_s - self.horizon_s
+            self.seen = {s: t for s, t in self.seen.items() if t >= floor}
+            while len(self.seen) > self.size:
+                self.seen.pop(next(iter(self.seen)))
         return True
 
 
@@ -293,8 +300,11 @@ class Verifier:
             entry.station_ids is not None and payload.station_id not in entry.station_ids
         ):
             return RejectReason.NOT_AUTHORIZED
-        window = self._windows.setdefault(env.key_id, _ReplayWindow(self.config.replay_window))
-        if not window.check_and_add(env.seq):
+        window = self._windows.get(env.key_id)
+        if window is None:
+            horizon = self.config.max_transit_s + self.config.max_clock_skew_s
+            window = self._windows[env.key_id] = _ReplayWindow(self.config.replay_window, horizon)
+        if not window.check_and_add(env.seq, env.send_time_s, now_s):
             return RejectReason.REPLAYED
         reason = self._check_time(env, payload, now_s) or self._check_plausible(payload)
         if reason is not None:

@@ -148,7 +148,7 @@ def flooder(n: int, at_s: float):
             return [Outgoing("flooder", MessageKind.FRICTION, report, (sample.x_m, sample.y_m))] * n
         return [due]
 
-    return SourceKind(lambda config: [Declared("flooder", MessageKind.FRICTION, "flood-key", trusted=False)], build)
+    return SourceKind(lambda config: [Declared("flooder", MessageKind.FRICTION, trusted=False)], build)
 
 
 @pytest.mark.slow
@@ -182,6 +182,7 @@ def test_rejections_by_reason_are_in_metrics(tmp_path):
 
 
 def test_world_and_ego_that_disagree_on_v2x_fail_with_one_clear_error():
+    from cosim.v2x_keys import Keyring
     from cosim.world import RemoteWorld
     from v2x.sessions import open_session
 
@@ -189,7 +190,7 @@ def test_world_and_ego_that_disagree_on_v2x_fail_with_one_clear_error():
     session = open_session(connect=[endpoint])
     try:
         sc = load_scenario(WET, SHORT)  # V2X on here
-        res = run_episode(sc, sc.episodes()[0], RemoteWorld(session))
+        res = run_episode(sc, sc.episodes()[0], RemoteWorld(session, Keyring.generate(sc.v2x)))
         assert res.error == "split: the world and ego processes disagree on v2x.enabled"
     finally:
         session.close()
@@ -197,14 +198,17 @@ def test_world_and_ego_that_disagree_on_v2x_fail_with_one_clear_error():
 
 
 @pytest.mark.slow
-def test_a_world_process_killed_mid_run_is_reported_within_two_seconds():
+def test_a_world_process_killed_mid_run_is_reported_within_two_seconds(tmp_path):
     """kill -9 of `cosim world`: the ego ends the episode with the cause, not after the 30 s timeout."""
     import signal
 
+    from cosim.v2x_keys import Keyring
     from cosim.world import RemoteWorld
     from v2x.sessions import open_session
 
-    long = ["duration_s=90", "controller.kind=mpc"]
+    keys = tmp_path / "keys.json"
+    Keyring.generate(load_scenario(WET).v2x).save(keys)
+    long = ["duration_s=90", "controller.kind=mpc", f"v2x.keys={keys}"]  # both processes hold the run's keys
     proc, endpoint = spawn_world(str(WET), long)
     session = open_session(connect=[endpoint])
     killed_at = []

@@ -137,13 +137,31 @@ def test_replay_is_rejected_per_sender():
     assert v.counts["replayed"] == 2 and v.counts[ACCEPTED] == 2
 
 
-def test_replay_window_accepts_reordering_and_rejects_too_old():
+def test_replay_window_accepts_reordering_and_rejects_copies():
     signer = Signer.from_seed("veh", "seed/veh")
     msgs = [signer.sign(MessageKind.FRICTION, encode(report()), 1.0) for _ in range(12)]
-    v = Verifier(TRUST, VerifierConfig(replay_window=4))
-    assert [v.verify(m, 1.0) is not None for m in (msgs[3], msgs[1], msgs[2], msgs[11], msgs[10], msgs[5])] == [
-        True, True, True, True, True, False]  # 5 is more than 4 below the highest (11)
-    assert v.counts["replayed"] == 1
+    v = Verifier(TRUST, VerifierConfig(replay_window=64))
+    order = (msgs[3], msgs[1], msgs[2], msgs[11], msgs[10], msgs[5], msgs[3], msgs[11])
+    assert [v.verify(m, 1.0) is not None for m in order] == [True] * 6 + [False, False]  # late is fine, copies not
+    assert v.counts["replayed"] == 2
+
+
+def test_one_message_with_an_absurd_sequence_number_cannot_poison_the_window():
+    """A signed message numbered 2^32 - 1 arrives first; the sender's next 100 honest messages all get through."""
+    from nacl.signing import SigningKey
+
+    from v2x.messages import SignedMessage, signing_bytes
+
+    key = SigningKey(hashlib.sha256(b"seed/veh").digest())
+    payload = encode(report())
+    key_id = Signer.from_seed("veh", "seed/veh").key_id
+    sig = key.sign(signing_bytes(MessageKind.FRICTION, payload, key_id, 1.0, 2**32 - 1)).signature
+    poison = encode(SignedMessage(MessageKind.FRICTION, payload, key_id, sig, 1.0, 2**32 - 1))
+    v = Verifier(TRUST)
+    assert v.verify(poison, 1.0) is not None
+    honest = Signer.from_seed("veh", "seed/veh")
+    assert all(v.verify(honest.sign(MessageKind.FRICTION, encode(report()), 1.0), 1.0) for _ in range(100))
+    assert v.counts["replayed"] == 0
 
 
 def test_stale_by_message_validity():
