@@ -19,6 +19,8 @@ class Observation:
     kappa_preview : road curvature [1/m] at steps k, k+1, ... (at least one entry).
     authority : the scheduler's lambda at step k (used by the hybrid; others ignore it).
     mu_estimate : friction ahead reported over V2X, or None (used by the V2X-adapted MPC).
+    friction_ahead : the V2X friction ahead in full (mu, age_s, confidence, distance_m), or None
+        (used by the SAC policies trained in `cosim/World-v0`).
     """
 
     x: np.ndarray
@@ -26,6 +28,7 @@ class Observation:
     kappa_preview: np.ndarray = field(default_factory=lambda: np.zeros(1))
     authority: float = 0.0
     mu_estimate: float | None = None
+    friction_ahead: Any = None  # controllers.schedulers.base.FrictionAhead
 
 
 Info = dict[str, Any]

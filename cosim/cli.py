@@ -35,6 +35,16 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     config = TrainConfig(total_timesteps=args.steps)
     weights_dir = Path(args.weights_dir) if args.weights_dir else None
+    if args.env == "world":
+        from cosim.train_world import train_world, world_env_config
+
+        env_config = world_env_config(args.scenario, args.set)
+        command = "cosim " + " ".join(sys.argv[1:])
+        for seed in parse_seeds(args.seeds):  # one after another: libsumo is one simulation per process
+            train_world(seed, env_config, Path(args.out), config, weights_dir, command=command)
+        return 0
+    if args.scenario or args.set:
+        raise CosimError("--scenario/--set: only with --env world (the paper's env has no scenario)")
     if args.evaluate_only:
         for seed in parse_seeds(args.seeds):
             print(f"seed {seed}: {reevaluate(seed, weights_dir)['final_evaluation_nominal']}")
@@ -197,6 +207,12 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--workers", type=int, default=2, help="seeds trained in parallel (one core each)")
     train.add_argument("--out", default="runs/train", help="checkpoints, monitor.csv, progress.log")
     train.add_argument("--weights-dir", default=None, help="where actors + provenance go (default: package weights)")
+    train.add_argument("--env", choices=("paper", "world"), default="paper",
+                       help="paper: the straight-road task of the paper; world: cosim/World-v0 over --scenario files")
+    train.add_argument("--scenario", action="append", default=[], metavar="FILE",
+                       help="scenario file of the world env (repeatable: episodes are drawn over all of them)")
+    train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a field of every --scenario (world env)")
     train.add_argument("--evaluate-only", action="store_true",
                        help="recompute the nominal evaluation of committed actors (no training)")
     train.set_defaults(func=_cmd_train)

@@ -88,7 +88,8 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, session=None) -> EpisodeR
             preview = road.preview(sample.s_m, n_preview)
             delta, info = controller.act(Observation(x=x, delta_prev_rad=delta_prev, kappa_preview=preview,
                                                      authority=lam,
-                                                     mu_estimate=friction.mu if friction is not None else None))
+                                                     mu_estimate=friction.mu if friction is not None else None,
+                                                     friction_ahead=friction))
             rec.record(k, {"t": sample.t_s, "s": sample.s_m, **dict(zip(STATE_COLUMNS, x, strict=True)),
                            "delta": delta, **info, "lambda": lam, "kappa": sample.kappa,
                            "mu_true": sample.mu_true, **sample.extra, **scheduler.last_gains,

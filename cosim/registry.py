@@ -27,15 +27,22 @@ def build_mpc(scenario) -> Controller:
 
 def build_sac(scenario) -> Controller:
     from controllers.errors import ControllerError
+    from controllers.sac.checkpoints import load_actor_arrays, weights_path
     from controllers.sac.inference import SacActor
     from controllers.sac.policy import SacController
+    from controllers.sac.world_features import LAYOUT
+    from controllers.sac.world_policy import WorldSacController
 
     c = scenario.controller.sac
     try:
-        actor = SacActor.for_seed(c.seed, c.weights_dir)
+        arrays = load_actor_arrays(weights_path(c.seed, c.weights_dir))
     except ControllerError as exc:
         raise CosimError(f"controller.sac.seed={c.seed}: {exc}") from None
-    return SacController(actor, scenario.params())
+    if "layout" in arrays:  # trained in cosim/World-v0 (cosim.train_world): it reads the world features
+        if str(arrays["layout"]) != LAYOUT:
+            raise CosimError(f"controller.sac.weights_dir: observation layout {arrays['layout']} is not {LAYOUT}")
+        return WorldSacController(SacActor(arrays))
+    return SacController(SacActor(arrays), scenario.params())
 
 
 def build_hybrid(scenario) -> Controller:
@@ -55,8 +62,11 @@ def build_controller(scenario) -> Controller:
 
 
 def preview_steps(scenario) -> int:
-    """How many curvature samples ahead the controller uses (the MPC horizon, else 1)."""
-    return scenario.controller.mpc.horizon if scenario.controller.kind in ("mpc", "hybrid") else 1
+    """How many curvature samples ahead the controller uses (the MPC horizon; SAC: a World-v0 policy's preview)."""
+    from controllers.sac.world_features import N_PREVIEW
+
+    kind = scenario.controller.kind
+    return scenario.controller.mpc.horizon if kind in ("mpc", "hybrid") else N_PREVIEW if kind == "sac" else 1
 
 
 def build_scheduler(scenario) -> Scheduler:

@@ -237,7 +237,8 @@ class EgoSideV2X:
         rejected = len(report.deliveries) - len(report.accepted)  # each delivery is verified once
         est = self.world.friction_ahead(s_m, self.config.preview_m, t_s)
         info = self.world.weather(t_s)
-        friction = None if est is None else FrictionAhead(mu=est.mu, age_s=est.age_s, confidence=est.confidence)
+        friction = None if est is None else FrictionAhead(mu=est.mu, age_s=est.age_s, confidence=est.confidence,
+                                                       distance_m=est.distance_ahead_m)
         weather = None if info is None else WeatherNow(FROM_V2X_SURFACE[info.broadcast.surface], info.age_s)
         trace = {"v2x_delivered": len(report.deliveries), "v2x_accepted": len(report.accepted),
                  "v2x_rejected": rejected, "mu_est": est.mu if est else float("nan"),

@@ -20,6 +20,7 @@ class FrictionAhead:
     mu: float
     age_s: float
     confidence: float  # in [0, 1]
+    distance_m: float = 0.0  # from the ego to the start of that worst stretch
 
 
 @dataclass(frozen=True)
