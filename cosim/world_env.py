@@ -121,7 +121,7 @@ class WorldEnv(gym.Env):
             x0 = (rng.uniform(-EY0_RANGE_M, EY0_RANGE_M), rng.uniform(-EPSI0_RANGE_RAD, EPSI0_RANGE_RAD), 0.0, 0.0)
         else:
             x0 = base.x0
-        self.spec = EpisodeSpec(base.index, x0, base.seed + draw)
+        self.episode_spec = EpisodeSpec(base.index, x0, base.seed + draw)
         self._steps = int(self.config["max_episode_steps"] or scenario.n_steps)
         self._ds_m = scenario.vehicle.vx_mps * scenario.dt_s
         self._start(scenario)
@@ -172,7 +172,7 @@ class WorldEnv(gym.Env):
     def _start(self, scenario: Scenario) -> None:
         stack = contextlib.ExitStack()
         try:
-            road, link = registry.build_world(scenario, self.spec)
+            road, link = registry.build_world(scenario, self.episode_spec)
             stack.callback(road.close)
             road.start()
             if link is not None:
@@ -182,7 +182,7 @@ class WorldEnv(gym.Env):
             stack.close()
             raise
         self._stack, self._road, self._link = stack, road, link
-        self._plant = Plant(scenario.params(), scenario.plant, episode_rng(self.spec))
+        self._plant = Plant(scenario.params(), scenario.plant, episode_rng(self.episode_spec))
         self._renderer_route_reset()
 
     def _renderer_route_reset(self) -> None:
@@ -199,9 +199,9 @@ class WorldEnv(gym.Env):
     def _info(self) -> dict[str, Any]:
         s = self._sample
         info = {"t_s": self._k * self.scenario.dt_s, "s_m": s.s_m, "kappa": s.kappa, "mu_true": s.mu_true,
-                "state": self._x.copy(), "scenario": self.scenario.name, "seed": self.spec.seed}
+                "state": self._x.copy(), "scenario": self.scenario.name, "seed": self.episode_spec.seed}
         if self._v2x is not None:
-            info.update(self._v2x.trace)
+            info.update({k: v for k, v in self._v2x.trace.items() if v == v})  # NaN (no estimate): left out
         return info
 
     def _close_episode(self) -> None:
