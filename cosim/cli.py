@@ -74,8 +74,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
         for spec in progress(specs, desc=scenario.name, disable=len(specs) < 4):
             results.append(run_episode(scenario, spec, session))
     doc = write_run(scenario, results, out)
+    from cosim.video import render_run, write_side_files
+
+    write_side_files(out, results)
     print(metrics_table(doc["episodes"]))
     print(f"run folder: {out}")
+    if args.video or args.gif:
+        for path in render_run(out, gif=args.gif):
+            print(f"video: {path}")
     failed = [r.error for r in results if r.error]
     if failed:
         raise CosimError(f"{failed[0]} (partial trace kept in {out})")
@@ -148,6 +154,14 @@ def world_session(args: argparse.Namespace, overrides: list[str]):
                     proc.kill()
 
 
+def _cmd_render(args: argparse.Namespace) -> int:
+    from cosim.video import render_run
+
+    for path in render_run(Path(args.run_dir), Path(args.out) if args.out else None, args.gif, args.episode):
+        print(f"video: {path}")
+    return 0
+
+
 def _cmd_world(args: argparse.Namespace) -> int:
     from cosim.split import serve_world
 
@@ -175,7 +189,16 @@ def build_parser() -> argparse.ArgumentParser:
                        help="split mode: SUMO and the V2X sources in a second process, over Zenoh TCP")
     where.add_argument("--connect", default=None, metavar="ENDPOINT",
                        help="split mode against `cosim world` elsewhere, e.g. tcp/10.0.0.2:7447")
+    run.add_argument("--video", action="store_true", help="also write video.mp4 of episode 0 (cosim render)")
+    run.add_argument("--gif", action="store_true", help="also write video.gif (implies --video)")
     run.set_defaults(func=_cmd_run)
+
+    ren = sub.add_parser("render", help="an MP4 (and GIF) of a run folder's episode: top view, HUD")
+    ren.add_argument("run_dir", help="a folder written by `cosim run`")
+    ren.add_argument("--episode", type=int, default=0)
+    ren.add_argument("--out", default=None, help="MP4 path (default RUN_DIR/video.mp4)")
+    ren.add_argument("--gif", action="store_true", help="also write a GIF beside the MP4")
+    ren.set_defaults(func=_cmd_render)
 
     world = sub.add_parser("world", help="serve the SUMO/V2X side of a scenario to `cosim run --connect`")
     world.add_argument("scenario")

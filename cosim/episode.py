@@ -29,6 +29,7 @@ class EpisodeResult:
     route_xy: np.ndarray | None = None  # the road's polyline, for the map plot
     loop_s: float = 0.0  # wall time of the step loop (not part of any output: benchmarks only)
     summary: dict[str, Any] | None = None  # e.g. V2X message counts and rejections by reason
+    render: tuple[Any, Any] | None = None  # (RenderLog, route geometry) of a SUMO road, for videos (cosim.render)
 
 
 class TraceRecorder:
@@ -107,6 +108,8 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, session=None) -> EpisodeR
             link.close()
         road.close()
     route_xy = road.route_xy()
+    log = getattr(road, "render_log", None)
+    render = (log, road.route_geometry()) if log is not None and route_xy is not None else None
     rec.record(done, {"t": done * scenario.dt_s, **dict(zip(STATE_COLUMNS, x, strict=True))})
     trace = rec.result()
     if summary is not None:  # what the world side sent, as the trace has it (the same in split mode)
@@ -115,4 +118,5 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, session=None) -> EpisodeR
     e_y = trace["e_y"][1:]
     delta = trace["delta"][:-1] if "delta" in trace else np.zeros(0)
     metrics = episode_metrics(e_y, delta) if len(e_y) else {}
-    return EpisodeResult(spec, trace, metrics, error, route_xy, t_loop if error is None else 0.0, summary)
+    return EpisodeResult(spec, trace, metrics, error, route_xy, t_loop if error is None else 0.0, summary,
+                         render)

@@ -263,6 +263,10 @@ class V2XWorldRoad:
     def last(self):
         return self.road.last
 
+    @property
+    def render_log(self):
+        return self.road.render_log
+
     def start(self) -> None:
         self.road.start()
         try:

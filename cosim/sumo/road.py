@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from cosim.render_log import RenderLog
 from cosim.road import RoadSample
 from cosim.sumo.config import SumoRoadConfig
 
@@ -23,6 +24,7 @@ class SumoRoad:
         self.bridge = SumoBridge(config, dt_s, seed)
         self._ds_m = config.ego_speed_mps * dt_s
         self.last = None
+        self.render_log = RenderLog()  # traffic and surface per step, for `cosim render` (cosim.render_log)
 
     def start(self) -> None:
         self.last = self.bridge.start()
@@ -30,6 +32,7 @@ class SumoRoad:
     def advance(self, k: int) -> RoadSample:
         sample = self.last if k == 0 else self.bridge.step()
         self.last = sample
+        self.render_log.record(k, sample, self.bridge)
         return RoadSample(t_s=sample.t_s, s_m=sample.s_m, kappa=float(sample.road_kappa_per_m),
                           mu_true=float(sample.friction),
                           extra={"x": sample.x_m, "y": sample.y_m, "vehicles_ahead": len(sample.traffic)})
