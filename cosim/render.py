@@ -179,7 +179,9 @@ class Renderer:
     """Draws frames of one road; `frame()` is everything that changes per step."""
 
     def __init__(self, road: RoadPicture, size_px: tuple[int, int] = SIZE_PX,
-                 scaling: float = SCALING_PX_PER_M) -> None:
+                 scaling: float = SCALING_PX_PER_M, front_bumper: bool = False) -> None:
+        """`front_bumper`: positions are SUMO's (front bumper); highway-env draws a vehicle about its centre."""
+        self._back_m = Vehicle.LENGTH / 2 if front_bumper else 0.0
         pygame.display.init()  # no pygame.init(): it opens audio too
         pygame.font.init()
         self.size = size_px
@@ -219,7 +221,8 @@ class Renderer:
         Positions in SUMO's frame (m, rad); `rgb()` gives an RGB copy.
         """
         surf = self.surface
-        centre = np.array([ego_xy[0], -ego_xy[1]])
+        h = float(ego_heading_rad)
+        centre = np.array([ego_xy[0] - self._back_m * math.cos(h), -(ego_xy[1] - self._back_m * math.sin(h))])
         surf.move_display_window_to(centre)
         surf.fill(BACKGROUND)
         drawn = []
@@ -231,8 +234,10 @@ class Renderer:
             RouteLaneGraphics.display(lane, surf)
         while len(self._others) < len(traffic_xyh):
             self._others.append(Vehicle(None, np.zeros(2), 0.0, 0.0))
+        back = self._back_m
         for v, (x, y, h) in zip(self._others, traffic_xyh, strict=False):
-            v.position, v.heading = np.array([x, -y]), -float(h)
+            v.position = np.array([x - back * math.cos(h), -(y - back * math.sin(h))])
+            v.heading = -float(h)
             v.color = VehicleGraphics.BLUE
             VehicleGraphics.display(v, surf, offscreen=True)
         ego = self._ego
@@ -282,13 +287,13 @@ def renderer_for_env(env) -> Renderer:
     if hasattr(road, "route_geometry"):
         route = road.route_geometry()
         return _EnvRenderer(RoadPicture(np.asarray(route.points_m), np.asarray(route.s_m),
-                                        np.array([(sp.s0_m, sp.s1_m) for sp in route.lanes])))
+                                        np.array([(sp.s0_m, sp.s1_m) for sp in route.lanes])), front_bumper=True)
     return _EnvRenderer(RoadPicture.straight(env._steps * env._ds_m + 200.0))
 
 
 class _EnvRenderer(Renderer):
-    def __init__(self, road: RoadPicture) -> None:
-        super().__init__(road)
+    def __init__(self, road: RoadPicture, front_bumper: bool = False) -> None:
+        super().__init__(road, front_bumper=front_bumper)
         self._acc = self._rej = 0
 
     def env_frame(self, env) -> np.ndarray:

@@ -74,7 +74,7 @@ def frames_of_run(run_dir: Path, episode: int = 0) -> Iterator[np.ndarray]:
         road = RoadPicture.straight(float(np.nanmax(tr["s"])) + 200.0)
         mu = float(road_cfg.get("mu", 1.0))
         offsets = None
-    renderer = Renderer(road)
+    renderer = Renderer(road, front_bumper=offsets is not None)  # SUMO positions are front bumpers
     acc = rej = 0
     col = tr.get
     nan = np.full(len(tr["t"]), np.nan)
