@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from controllers.sac.checkpoints import actor_arrays, provenance_path, weights_path, write_json
-from controllers.sac.train import TrainConfig, _config_dict, _Progress, package_versions
+from controllers.sac.train import TrainConfig, _config_dict, _Progress, package_versions, save_checkpoint
 from controllers.sac.world_features import LAYOUT
 from cosim.world_env import ENV_ID, WorldEnv, register_env
 
@@ -97,6 +97,7 @@ def train_world(seed: int, env_config: dict[str, Any], out_root: Path, config: T
     if remaining > 0:
         model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=False)
     wall_s = callback.wall_s()
+    save_checkpoint(model, run_dir, wall_s)  # also at the end: a longer run later continues from here
     env.close()
 
     out = weights_path(seed, weights_dir)

@@ -24,11 +24,11 @@ def test_world_training_checkpoints_resumes_exports_and_drives_as_sac(tmp_path):
     small = dict(learning_starts=200, batch_size=64, buffer_size=5_000, checkpoint_every=300, log_every=100)
     first = train_world(0, env_config, out, TrainConfig(total_timesteps=400, **small), wdir, command="test")
     assert first["num_timesteps"] == 400 and not first["resumed"]
-    assert json.loads((out / "seed_0" / "checkpoint.json").read_text())["num_timesteps"] == 300
+    assert json.loads((out / "seed_0" / "checkpoint.json").read_text())["num_timesteps"] == 400  # the last one
     again = train_world(0, env_config, out, TrainConfig(total_timesteps=400, **small), wdir, command="test")
     assert again == first  # finished with this config: skipped
     second = train_world(0, env_config, out, TrainConfig(total_timesteps=500, **small), wdir, command="test")
-    assert second["resumed"] and second["num_timesteps"] == 500  # from the checkpoint at 300
+    assert second["resumed"] and second["num_timesteps"] == 500  # from the checkpoint at 400
     assert second["env_id"] == "cosim/World-v0" and second["config"]["env_config"] == env_config
     (ev,) = second["final_evaluation_world"]
     assert ev["scenario"] == "wet_curve" and ev["steps"] > 0 and np.isfinite(ev["rmse_ey"])
