@@ -81,15 +81,23 @@ def build_mpc(params: VehicleParams, config: ControllerConfig) -> Controller:
 
 
 def build_sac(params: VehicleParams, config: ControllerConfig) -> Controller:
+    """The paper's policy, or one trained in cosim/World-v0 (its weights carry the observation layout)."""
+    from controllers.sac.checkpoints import load_actor_arrays, weights_path
     from controllers.sac.inference import SacActor
     from controllers.sac.policy import SacController
+    from controllers.sac.world_features import LAYOUT
+    from controllers.sac.world_policy import WorldSacController
 
     c = config.sac
     try:
-        actor = SacActor.for_seed(c.seed, c.weights_dir)
+        arrays = load_actor_arrays(weights_path(c.seed, c.weights_dir))
     except ControllerError as exc:
-        raise ControllerError(f"sac.seed={c.seed}: {exc}") from None
-    return SacController(actor, params)
+        raise ControllerError(f"controller.sac.seed={c.seed}: {exc}") from None
+    if "layout" in arrays:  # trained in the world: it reads the world features, no feedforward
+        if str(arrays["layout"]) != LAYOUT:
+            raise ControllerError(f"controller.sac.weights_dir: observation layout {arrays['layout']} is not {LAYOUT}")
+        return WorldSacController(SacActor(arrays))
+    return SacController(SacActor(arrays), params)
 
 
 def build_hybrid(params: VehicleParams, config: ControllerConfig) -> Controller:
@@ -109,10 +117,16 @@ def _horizon(config: ControllerConfig) -> int:
     return config.mpc.horizon
 
 
+def _world_preview(config: ControllerConfig) -> int:
+    from controllers.sac.world_features import N_PREVIEW
+
+    return N_PREVIEW  # a World-v0 policy reads curvature this far ahead; the paper's reads the first sample
+
+
 CONTROLLERS: dict[str, ControllerKind] = {
     "pid": ControllerKind(build_pid),
     "mpc": ControllerKind(build_mpc, ablation_default=True, preview=_horizon),
-    "sac": ControllerKind(build_sac, learned=True),
+    "sac": ControllerKind(build_sac, learned=True, preview=_world_preview),
     "hybrid": ControllerKind(build_hybrid, scheduled=True, learned=True, ablation_default=True, preview=_horizon),
     "filter": ControllerKind(build_filter, scheduled=True, learned=True, preview=_horizon),
 }

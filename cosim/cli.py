@@ -35,6 +35,16 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     config = TrainConfig(total_timesteps=args.steps)
     weights_dir = Path(args.weights_dir) if args.weights_dir else None
+    if args.env == "world":
+        from cosim.train_world import train_world, world_env_config
+
+        env_config = world_env_config(args.scenario, args.set)
+        command = "cosim " + " ".join(sys.argv[1:])
+        for seed in parse_seeds(args.seeds):  # one after another: libsumo is one simulation per process
+            train_world(seed, env_config, Path(args.out), config, weights_dir, command=command)
+        return 0
+    if args.scenario or args.set:
+        raise CosimError("--scenario/--set: only with --env world (the paper's env has no scenario)")
     if args.evaluate_only:
         for seed in parse_seeds(args.seeds):
             print(f"seed {seed}: {reevaluate(seed, weights_dir)['final_evaluation_nominal']}")
@@ -73,11 +83,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
         results.append(exc.result)
         interrupted = exc.result.error
     doc = write_run(scenario, results, out, plots=not interrupted)  # interrupted: the data now, no figures
+    from cosim.video import render_run, write_side_files
+
+    write_side_files(out, results)
     if interrupted:
         print(f"cosim: {interrupted}; partial run kept in {out}", file=sys.stderr)
         return 130
     print(metrics_table(doc["episodes"]))
     print(f"run folder: {out}")
+    if args.video or args.gif:
+        for path in render_run(out, gif=args.gif):
+            print(f"video: {path}")
     failed = [r.error for r in results if r.error]
     if failed:
         raise CosimError(f"{failed[0]} (partial trace kept in {out})")
@@ -187,6 +203,14 @@ def _cmd_keys(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_render(args: argparse.Namespace) -> int:
+    from cosim.video import render_run
+
+    for path in render_run(Path(args.run_dir), Path(args.out) if args.out else None, args.gif, args.episode):
+        print(f"video: {path}")
+    return 0
+
+
 def _cmd_world(args: argparse.Namespace) -> int:
     from cosim.scenario import load_scenario
     from cosim.split import serve_world
@@ -220,7 +244,16 @@ def build_parser() -> argparse.ArgumentParser:
                        help="split mode: SUMO and the V2X sources in a second process, over Zenoh TCP")
     where.add_argument("--connect", default=None, metavar="ENDPOINT",
                        help="split mode against `cosim world` elsewhere, e.g. tcp/10.0.0.2:7447")
+    run.add_argument("--video", action="store_true", help="also write video.mp4 of episode 0 (cosim render)")
+    run.add_argument("--gif", action="store_true", help="also write video.gif (implies --video)")
     run.set_defaults(func=_cmd_run)
+
+    ren = sub.add_parser("render", help="an MP4 (and GIF) of a run folder's episode: top view, HUD")
+    ren.add_argument("run_dir", help="a folder written by `cosim run`")
+    ren.add_argument("--episode", type=int, default=0)
+    ren.add_argument("--out", default=None, help="MP4 path (default RUN_DIR/video.mp4)")
+    ren.add_argument("--gif", action="store_true", help="also write a GIF beside the MP4")
+    ren.set_defaults(func=_cmd_render)
 
     world = sub.add_parser("world", help="serve the SUMO/V2X side of a scenario to `cosim run --connect`")
     world.add_argument("scenario")
@@ -260,6 +293,12 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--workers", type=int, default=2, help="seeds trained in parallel (one core each)")
     train.add_argument("--out", default="runs/train", help="checkpoints, monitor.csv, progress.log")
     train.add_argument("--weights-dir", default=None, help="where actors + provenance go (default: package weights)")
+    train.add_argument("--env", choices=("paper", "world"), default="paper",
+                       help="paper: the straight-road task of the paper; world: cosim/World-v0 over --scenario files")
+    train.add_argument("--scenario", action="append", default=[], metavar="FILE",
+                       help="scenario file of the world env (repeatable: episodes are drawn over all of them)")
+    train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a field of every --scenario (world env)")
     train.add_argument("--evaluate-only", action="store_true",
                        help="recompute the nominal evaluation of committed actors (no training)")
     train.set_defaults(func=_cmd_train)

@@ -46,6 +46,7 @@ class EpisodeResult:
     loop_s: float = 0.0  # wall time of the step loop (not part of any output: benchmarks only)
     summary: dict[str, Any] | None = None  # e.g. V2X message counts and rejections by reason
     counters: dict[str, int] = field(default_factory=dict)  # every fallback / solver failure of the episode
+    render: tuple[Any, Any] | None = None  # (RenderLog, route geometry) of a SUMO road, for videos (cosim.render)
 
 
 class TraceRecorder:
@@ -116,7 +117,7 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, world: WorldFactory = emb
                     preview = road.preview(sample.s_m, n_preview)
                     delta, info = controller.act(Observation(
                         x=x, delta_prev_rad=delta_prev, kappa_preview=preview, lam=lam,
-                        mu_estimate=friction.mu if friction is not None else None))
+                        mu_estimate=friction.mu if friction is not None else None, friction_ahead=friction))
                     extra, gains = sample.extra, scheduler.last_gains
                     v2x_cols = status.trace if status is not None else no_v2x
                     row = {"t": sample.t_s, "s": sample.s_m, "e_y": x[0], "e_psi": x[1], "v_y": x[2], "r": x[3],
@@ -153,6 +154,8 @@ class EpisodeInterrupted(KeyboardInterrupt):
 def _result(spec, scenario, rec, x, done, error, road, summary, controller, scheduler, t_loop) -> EpisodeResult:
     """The episode's result from where its loop stopped (x is x_done): last row, metrics, V2X summary, counters."""
     route_xy = road.route_xy() if road is not None else None
+    log = getattr(road, "render_log", None)
+    render = (log, road.route_geometry()) if log is not None and route_xy is not None else None
     rec.record(done, {"t": done * scenario.dt_s, **dict(zip(STATE_COLUMNS, x, strict=True))})
     trace = rec.result()
     if summary is not None:  # what the world side sent, as the trace has it (the same in split mode)
@@ -162,4 +165,5 @@ def _result(spec, scenario, rec, x, done, error, road, summary, controller, sche
     delta = trace["delta"][:-1] if "delta" in trace else np.zeros(0)
     metrics = episode_metrics(e_y, delta) if len(e_y) else {}
     counters = {**controller.counters, **scheduler.counters}
-    return EpisodeResult(spec, trace, metrics, error, route_xy, t_loop if error is None else 0.0, summary, counters)
+    return EpisodeResult(spec, trace, metrics, error, route_xy, t_loop if error is None else 0.0, summary, counters,
+                         render)

@@ -18,6 +18,7 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from cosim.errors import CosimError
+from cosim.render_log import RenderLog
 from cosim.road import RoadLifetime, RoadSample
 from cosim.sumo.config import SumoRoadConfig
 from cosim.sumo.samples import EgoSample
@@ -38,6 +39,7 @@ class SumoRoad(RoadLifetime):
         self._last: EgoSample | None = None
         self._lanes: tuple[list[float], list[str]] | None = None  # route lane starts and ids, for mu_at
         self._frictions: Mapping[str, float] | None = None
+        self.render_log = RenderLog()  # traffic and surface per step, for `cosim render` (cosim.render_log)
 
     def add_step_listener(self, listener: StepListener) -> None:
         """Call ``listener(k, sample)`` at every advance, after SUMO's step; its columns join the sample's."""
@@ -49,6 +51,7 @@ class SumoRoad(RoadLifetime):
     def advance(self, k: int) -> RoadSample:
         sample = self._last if k == 0 else self.bridge.step()
         self._last = sample
+        self.render_log.record(k, sample, self.bridge)
         extra = {"x": sample.x_m, "y": sample.y_m, "vehicles_ahead": len(sample.traffic)}
         for listener in self._listeners:
             columns = listener(k, sample)
