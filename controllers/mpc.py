@@ -261,6 +261,8 @@ class MpcController:
         return np.asarray(res.x), True
 
     def act(self, obs: Observation) -> tuple[float, Info]:
+        failures = self.osqp_failures
         u, active = self.solve(obs)
         delta = float(u[0])
-        return delta, {"delta_mpc": delta, "qp_active": active, "mpc_adapted": self.qp is not self.nominal}
+        return delta, {"delta_mpc": delta, "qp_active": active, "mpc_adapted": self.qp is not self.nominal,
+                       "qp_failed": self.osqp_failures != failures}  # the fallback reaches the trace

@@ -1,22 +1,29 @@
-"""The batch runner shared by `cosim reproduce` and `cosim ablate`: cells in parallel, resumable.
+"""The one batch runner (`cosim batch`, `cosim ablate`, `cosim reproduce`): cells in parallel, resumable.
 
-A cell is one resolved scenario (all of its episodes). Each finished cell is
-written to `<store>/cells/<hash>.json` by write-then-rename, so an interrupted
-batch (even by kill -9) leaves only whole cells behind; rerun, it loads those and
-computes only what is missing. Nothing is computed or written twice.
+A cell is one resolved scenario (all of its episodes). Workers (a local process pool
+or Ray tasks, `cosim.backends`) compute cell documents and hand them back; the driver
+alone writes each finished cell to `<store>/cells/<hash>.json` by write-then-rename,
+so an interrupted batch (Ctrl-C or kill -9) leaves only whole cells behind; rerun, it
+loads those and computes only what is missing. Nothing is written twice. A lock file
+keeps a second driver off the same store.
+
+An episode that fails (a `CosimError` mid-run with its partial trace, or any
+exception) is an error, never a success: its entry carries `error`, the cell counts
+it, and an errored cell is computed again on the next run unless `retry_errors` is off.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
-import multiprocessing as mp
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cosim.errors import CosimError
 from cosim.scenario import Scenario
 
 
@@ -37,29 +44,67 @@ def cell_hash(cell: Cell) -> str:
 TRACE_KEEP = ("t", "s", "e_y", "delta", "lambda", "mu_true", "kappa")
 
 
+def _failed_entry(scenario: Scenario, spec, error: str) -> dict[str, Any]:
+    entry: dict[str, Any] = {"episode": spec.index, "controller": scenario.controller.kind, "x0": list(spec.x0),
+                             "seed": spec.seed}
+    if scenario.controller.kind in ("sac", "hybrid"):
+        entry["sac_seed"] = scenario.controller.sac.seed
+    if scenario.controller.kind == "hybrid":
+        entry["scheduler"] = scenario.scheduler.kind
+    entry["error"] = error
+    return entry
+
+
 def run_cell(cell: Cell, keep_traces: bool = False) -> dict[str, Any]:
     """Run every episode of the cell's scenario; the cell document (metrics per episode).
 
-    With `keep_traces`, the first episode's time series of `TRACE_KEEP` are kept for plots.
+    An episode that raises is kept as an entry with `error` (and no metrics); one that
+    fails mid-run keeps its partial metrics but carries `error` too. With `keep_traces`,
+    the first episode's time series of `TRACE_KEEP` are kept for plots.
     """
+    import numpy as np
+
     from cosim.episode import run_episode
     from cosim.runs import episode_entry
 
-    results = [run_episode(cell.scenario, spec) for spec in cell.scenario.episodes()]
+    entries, first = [], None
+    for spec in cell.scenario.episodes():
+        try:
+            res = run_episode(cell.scenario, spec)
+        except Exception as exc:  # noqa: BLE001 - any failure of one episode is that episode's error
+            entries.append(_failed_entry(cell.scenario, spec, f"{type(exc).__name__}: {exc}".splitlines()[0]))
+            continue
+        entry = episode_entry(cell.scenario, res)
+        if "qp_failed" in res.trace:  # OSQP failures the MPC fell back from (never silent)
+            entry["solver_fallbacks"] = int(np.nansum(res.trace["qp_failed"]))
+        entries.append(entry)
+        first = first or res
     doc: dict[str, Any] = {
         "label": cell.label,
         "hash": cell_hash(cell),
         "scenario": cell.scenario.model_dump(mode="json"),
-        "episodes": [episode_entry(cell.scenario, r) for r in results],
+        "episodes": entries,
+        "errors": sum("error" in e for e in entries),
     }
-    if keep_traces and results:
-        doc["trace"] = {k: [None if v != v else v for v in results[0].trace[k].tolist()]
-                        for k in TRACE_KEEP if k in results[0].trace}
+    if keep_traces and first is not None:
+        doc["trace"] = {k: [None if v != v else v for v in first.trace[k].tolist()]
+                        for k in TRACE_KEEP if k in first.trace}
     return doc
 
 
-def _store_file(store: Path, cell: Cell) -> Path:
-    return store / "cells" / f"{cell_hash(cell)}.json"
+def errored_doc(cell: Cell, error: str) -> dict[str, Any]:
+    """The document of a cell whose worker never returned (died every time it was tried)."""
+    entries = [_failed_entry(cell.scenario, spec, error) for spec in cell.scenario.episodes()]
+    return {"label": cell.label, "hash": cell_hash(cell), "scenario": cell.scenario.model_dump(mode="json"),
+            "episodes": entries, "errors": len(entries)}
+
+
+def doc_errors(doc: dict[str, Any]) -> int:
+    return sum("error" in e for e in doc["episodes"])
+
+
+def _store_file(store: Path, key: str) -> Path:
+    return store / "cells" / f"{key}.json"
 
 
 def _write_cell(path: Path, doc: dict[str, Any]) -> None:
@@ -69,36 +114,91 @@ def _write_cell(path: Path, doc: dict[str, Any]) -> None:
     tmp.replace(path)
 
 
-def _worker(args: tuple[Cell, str, bool]) -> str:
-    cell, store, keep = args
-    path = _store_file(Path(store), cell)
-    _write_cell(path, run_cell(cell, keep))
-    return str(path)
+@contextlib.contextmanager
+def store_lock(store: Path):
+    """Hold `<store>/.lock` (flock: released by the kernel even on kill -9) or fail at once."""
+    store.mkdir(parents=True, exist_ok=True)
+    fd = os.open(store / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            raise CosimError(f"{store}: the store is in use by another batch driver (pid {holder})") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)
 
 
-def run_cells(
-    cells: list[Cell], store: Path, workers: int = 2, desc: str = "cells", keep_traces: bool = False
-) -> list[dict[str, Any]]:
-    """Run the missing cells (in `workers` processes) and return every cell's document, in input order."""
+@dataclass
+class BatchOutcome:
+    """Every cell's document (input order), the cells computed now, and the failures."""
+
+    docs: list[dict[str, Any]]
+    computed: int = 0
+    failed: list[dict[str, Any]] = field(default_factory=list)  # {"label", "hash", "errors", "first"}
+
+    @property
+    def failed_episodes(self) -> int:
+        return sum(f["errors"] for f in self.failed)
+
+
+def run_batch(cells: list[Cell], store: Path, workers: int = 2, desc: str = "cells", keep_traces: bool = False,
+              backend: str = "local", address: str | None = None, retry_errors: bool = True) -> BatchOutcome:
+    """Run the missing (and, with `retry_errors`, the errored) cells on `backend`; every cell's document.
+
+    Ctrl-C stops the workers and raises KeyboardInterrupt with every finished cell on disk.
+    """
     from tqdm import tqdm
 
+    from cosim.backends import BACKENDS
+
+    if backend not in BACKENDS:
+        raise CosimError(f"--backend: expected one of {sorted(BACKENDS)}, got {backend!r}")
+    if workers < 1:
+        raise CosimError(f"--workers: expected a positive number of workers, got {workers}")
     unique: dict[str, Cell] = {}
     for cell in cells:
         unique.setdefault(cell_hash(cell), cell)
-    todo = [c for c in unique.values() if not _store_file(store, c).is_file()]
-    done_before = len(unique) - len(todo)
-    bar = tqdm(total=len(unique), initial=done_before, desc=desc, file=sys.stderr, disable=None, unit="cell")
-    jobs = [(c, str(store), keep_traces) for c in todo]
-    if workers <= 1 or len(todo) <= 1:
-        for job in jobs:
-            _worker(job)
+    docs: dict[str, dict[str, Any]] = {}
+    with store_lock(store):
+        for key in unique:
+            path = _store_file(store, key)
+            if path.is_file():
+                doc = json.loads(path.read_text())
+                if not (retry_errors and doc_errors(doc)):
+                    docs[key] = doc
+        todo = {k: c for k, c in unique.items() if k not in docs}
+        failed = sum(1 for d in docs.values() if doc_errors(d))
+        bar = tqdm(total=len(unique), initial=len(docs), desc=desc, file=sys.stderr, disable=None, unit="cell",
+                   dynamic_ncols=True)
+        bar.set_postfix(failed=failed, refresh=False)
+
+        def on_done(key: str, doc: dict[str, Any]) -> None:
+            nonlocal failed
+            _write_cell(_store_file(store, key), doc)
+            docs[key] = doc
+            if doc_errors(doc):
+                failed += 1
+                bar.set_postfix(failed=failed, refresh=False)
             bar.update()
-    else:
-        ctx = mp.get_context("forkserver")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            for fut in as_completed([pool.submit(_worker, j) for j in jobs]):
-                fut.result()
-                bar.update()
-    bar.close()
-    docs = {h: json.loads(_store_file(store, c).read_text()) for h, c in unique.items()}
-    return [docs[cell_hash(c)] for c in cells]
+
+        try:
+            if todo:
+                BACKENDS[backend](todo, on_done, workers=workers, keep_traces=keep_traces, address=address)
+        finally:
+            bar.close()
+    out = BatchOutcome([docs[cell_hash(c)] for c in cells], computed=len(todo))
+    for key, cell in unique.items():
+        if n := doc_errors(docs[key]):
+            first = next(e["error"] for e in docs[key]["episodes"] if "error" in e)
+            out.failed.append({"label": cell.label, "hash": key, "errors": n, "first": first})
+    return out
+
+
+def run_cells(cells: list[Cell], store: Path, workers: int = 2, desc: str = "cells", keep_traces: bool = False,
+              backend: str = "local", address: str | None = None) -> list[dict[str, Any]]:
+    """`run_batch` for the presets (`cosim ablate`, `cosim reproduce`): every cell's document, in input order."""
+    return run_batch(cells, store, workers, desc, keep_traces, backend, address).docs

@@ -1,4 +1,4 @@
-"""`cosim` command line: run, reproduce, train, ablate."""
+"""`cosim` command line: run, reproduce, train, ablate, batch, results."""
 
 from __future__ import annotations
 
@@ -105,6 +105,97 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from cosim.study import load_study
+    from cosim.study_run import failure_summary, run_study
+
+    study = load_study(args.study)
+    gates = _load_gates(args)
+    out = Path(args.out) if args.out else Path("runs") / f"study-{study.spec.name}"
+    try:
+        outcome = run_study(study, out, workers=args.workers, backend=args.backend, address=args.address,
+                            retry_errors=not args.no_retry_errors, heatmap_metric=args.heatmap)
+    except KeyboardInterrupt:
+        print(f"cosim: interrupted; finished cells are in {out / 'store'}: rerun the same command to resume",
+              file=sys.stderr)
+        return 130
+    print(f"{len(study.cells)} cells ({outcome.batch.computed} computed now), {outcome.frame.n} episodes: "
+          f"{out / 'episodes.parquet'}, {out / 'report.md'}")
+    code = 0
+    if outcome.batch.failed:
+        print(failure_summary(outcome.batch), file=sys.stderr)
+        code = 1
+    if gates is not None:
+        code = max(code, _check_gates(args, gates, outcome.frame, study.spec.name))
+    return code
+
+
+def _load_gates(args: argparse.Namespace):
+    from cosim.gates import load_gates
+
+    if args.check is None:
+        if args.junit or args.summary:
+            raise CosimError("--junit/--summary: they report gates, give --check GATES.yaml")
+        return None
+    return load_gates(args.check)
+
+
+def _check_gates(args: argparse.Namespace, gates, frame, suite: str) -> int:
+    from cosim.gates import evaluate, junit, markdown
+
+    results = evaluate(gates, frame)
+    table = markdown(results)
+    print(table)
+    if args.summary:
+        Path(args.summary).write_text(table)
+    if args.junit:
+        Path(args.junit).write_bytes(junit(results, suite))
+    return 0 if all(r["passed"] for r in results) else 1
+
+
+def _cmd_results(args: argparse.Namespace) -> int:
+    from cosim.results_store import markdown_table, query, read_table
+    from cosim.study_report import Frame
+
+    out = Path(args.dir)
+    gates = _load_gates(args)
+    if gates is not None:
+        table = read_table(out)
+        suite = (table.schema.metadata or {}).get(b"cosim.study", b"study").decode()
+        return _check_gates(args, gates, Frame.from_table(table), suite)
+    group_by = [c for c in args.group_by.split(",") if c] if args.group_by else None
+    names, rows = query(out, args.sql, group_by)
+    print(markdown_table(names, rows), end="")
+    return 0
+
+
+def _gate_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--check", default=None, metavar="GATES.yaml", help="assert gates on the group statistics")
+    p.add_argument("--junit", default=None, metavar="FILE", help="write the gates as JUnit XML")
+    p.add_argument("--summary", default=None, metavar="FILE", help="write the gates' Markdown table")
+
+
+def add_batch_parsers(sub) -> None:
+    """`cosim batch` and `cosim results`."""
+    bat = sub.add_parser("batch", help="a study (scenarios x variants x grid/sampled draws) in parallel, resumable")
+    bat.add_argument("study", help="study YAML file")
+    bat.add_argument("--out", default=None, help="default runs/study-<name>")
+    bat.add_argument("--workers", type=int, default=2, help="processes (local) or CPUs of a private Ray instance")
+    bat.add_argument("--backend", default="local", choices=("local", "ray"))
+    bat.add_argument("--address", default=None, help="ray: join a cluster, 'auto' or HOST:PORT")
+    bat.add_argument("--no-retry-errors", action="store_true", help="keep errored cells instead of rerunning them")
+    bat.add_argument("--heatmap", default="failed", metavar="METRIC",
+                     help="what 2-D grid heatmaps show: a rate (failed, diverged, ...) or a metric mean (rmse_ey)")
+    _gate_args(bat)
+    bat.set_defaults(func=_cmd_batch)
+    res = sub.add_parser("results", help="query a study's episodes.parquet with DuckDB, or check gates on it")
+    res.add_argument("dir", help="a `cosim batch` output folder (or its episodes.parquet)")
+    res.add_argument("--group-by", default=None, help="comma-separated columns (default scenario,variant)")
+    res.add_argument("--sql", default=None, help="a DuckDB query over the table `episodes`")
+    _gate_args(res)
+    res.set_defaults(func=_cmd_results)
+
+
 @contextlib.contextmanager
 def world_session(args: argparse.Namespace, overrides: list[str]):
     """None (everything in this process), or a Zenoh session to the world process (--split, --connect)."""
@@ -200,6 +291,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--evaluate-only", action="store_true",
                        help="recompute the nominal evaluation of committed actors (no training)")
     train.set_defaults(func=_cmd_train)
+    add_batch_parsers(sub)
     return parser
 
 

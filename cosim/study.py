@@ -1,0 +1,251 @@
+"""Study files for `cosim batch`: base scenarios x variants x (grid points x sampled draws).
+
+```yaml
+name: friction_sweep
+seed: 7                      # the study seed: every sampled draw comes from it
+scenarios: [../wet_curve.yaml]   # relative to the study file
+set: {steps: 200}            # overrides for every cell
+variants:                    # name -> overrides; every variant sees the same draws
+  hybrid/fixed: {controller.kind: hybrid, scheduler.kind: fixed}
+  mpc: {controller.kind: mpc}
+reference: hybrid/fixed      # paired differences are taken against it (default: the first)
+grid:                        # every combination of the listed values
+  plant.stiffness_scale: [0.8, 1.0]
+sample:                      # n draws, each combined with every grid point
+  n: 20
+  params:
+    initial_state.e_y: {uniform: [-0.4, 0.4]}
+    initial_state.e_psi: {normal: [0.0, 0.05], clip: [-0.1, 0.1]}
+    road.mu: {log_uniform: [0.2, 1.0]}
+    controller.sac.seed: {choice: [0, 1, 2, 3, 4]}
+```
+
+Draws are made once per study (not per variant or grid point): common random numbers,
+so any two variants are compared on the same points (paired). Parameter `key` is drawn
+from `numpy.random.default_rng([seed, crc32(key)])`, so adding a parameter leaves the
+draws of the others unchanged. Every key is checked by validating the overridden
+scenario (`cosim.scenario.validate_scenario`): an unknown key, a bad range or a field
+that does not exist is one `CosimError` line naming the study file and the key.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from cosim.batch import Cell, cell_hash
+from cosim.errors import CosimError
+from cosim.scenario import Scenario, describe_error, validate_scenario
+
+Name = Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")]
+DISTRIBUTIONS = ("uniform", "normal", "log_uniform", "choice", "integers")
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Distribution(_Strict):
+    """One of `uniform: [lo, hi]`, `normal: [mean, std]`, `log_uniform: [lo, hi]`, `choice: [...]`,
+    `integers: [lo, hi]` (inclusive), optionally `clip: [lo, hi]` (numeric draws)."""
+
+    uniform: tuple[float, float] | None = None
+    normal: tuple[float, float] | None = None
+    log_uniform: tuple[float, float] | None = None
+    choice: list[Any] | None = Field(default=None, min_length=1)
+    integers: tuple[int, int] | None = None
+    clip: tuple[float, float] | None = None
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> Distribution:
+        given = [k for k in DISTRIBUTIONS if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(f"expected exactly one of {list(DISTRIBUTIONS)}, got {given or 'none'}")
+        lo_hi = self.uniform or self.log_uniform or self.integers
+        if lo_hi is not None and not lo_hi[0] < lo_hi[1] and not (self.integers and lo_hi[0] == lo_hi[1]):
+            raise ValueError(f"{given[0]}: expected [low, high] with low < high, got {list(lo_hi)}")
+        if self.log_uniform is not None and self.log_uniform[0] <= 0:
+            raise ValueError(f"log_uniform: expected 0 < low, got {list(self.log_uniform)}")
+        if self.normal is not None and not self.normal[1] > 0:
+            raise ValueError(f"normal: expected [mean, std] with std > 0, got {list(self.normal)}")
+        if self.clip is not None and (self.choice is not None or not self.clip[0] < self.clip[1]):
+            raise ValueError("clip: expected [low, high] with low < high, on a numeric distribution")
+        return self
+
+    def draw(self, rng: np.random.Generator, n: int) -> list[Any]:
+        """n draws (Python scalars)."""
+        if self.choice is not None:
+            return [copy.deepcopy(self.choice[i]) for i in rng.integers(0, len(self.choice), n)]
+        if self.integers is not None:
+            return [int(v) for v in rng.integers(self.integers[0], self.integers[1] + 1, n)]
+        if self.uniform is not None:
+            vals = rng.uniform(*self.uniform, n)
+        elif self.normal is not None:
+            vals = rng.normal(*self.normal, n)
+        else:
+            lo, hi = self.log_uniform
+            vals = np.exp(rng.uniform(np.log(lo), np.log(hi), n))
+        if self.clip is not None:
+            vals = np.clip(vals, *self.clip)
+        return [float(v) for v in vals]
+
+
+class SampleSpec(_Strict):
+    n: Annotated[int, Field(ge=1)]
+    params: dict[str, Distribution] = Field(min_length=1)
+
+
+class StudyFile(_Strict):
+    name: Name
+    seed: Annotated[int, Field(ge=0)] = 0
+    scenarios: list[str] = Field(min_length=1)
+    set: dict[str, Any] = {}
+    variants: dict[str, dict[str, Any]] = Field(min_length=1)
+    reference: str | None = None
+    grid: dict[str, list[Any]] = {}
+    sample: SampleSpec | None = None
+
+    @field_validator("variants")
+    @classmethod
+    def _names(cls, variants: dict[str, Any]) -> dict[str, Any]:
+        for name in variants:
+            if not name or " " in name:
+                raise ValueError(f"variant names are non-empty and have no spaces, got {name!r}")
+        return variants
+
+    @field_validator("grid")
+    @classmethod
+    def _non_empty(cls, grid: dict[str, list[Any]]) -> dict[str, list[Any]]:
+        for key, values in grid.items():
+            if not values:
+                raise ValueError(f"{key}: expected a non-empty list of values")
+        return grid
+
+    @model_validator(mode="after")
+    def _disjoint(self) -> StudyFile:
+        if self.reference is not None and self.reference not in self.variants:
+            raise ValueError(f"reference: expected one of the variants {list(self.variants)}, got {self.reference!r}")
+        sampled = set(self.sample.params) if self.sample else set()
+        for key in set(self.grid) & sampled:
+            raise ValueError(f"{key}: both on the grid and sampled")
+        for name, sets in self.variants.items():
+            for key in set(sets) & (set(self.grid) | sampled):
+                raise ValueError(f"variants.{name}.{key}: also varied by grid/sample")
+        return self
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study: its cells (plan order: scenario, point, variant) and what identifies it."""
+
+    path: Path
+    spec: StudyFile
+    cells: tuple[Cell, ...]
+    varied: tuple[str, ...]  # the grid and sampled keys (Parquet columns)
+    study_hash: str
+
+    @property
+    def variants(self) -> tuple[str, ...]:
+        return tuple(self.spec.variants)
+
+    @property
+    def reference(self) -> str:
+        return self.spec.reference or self.variants[0]
+
+
+def set_field(data: dict[str, Any], dotted: str, value: Any, where: str) -> None:
+    """data[a][b][c] = value for dotted 'a.b.c' (sections created as needed)."""
+    parts = dotted.split(".")
+    if any(not p for p in parts):
+        raise CosimError(f"{where}: expected a dotted scenario field like plant.stiffness_scale, got {dotted!r}")
+    node = data
+    for part in parts[:-1]:
+        child = node.setdefault(part, {})
+        if not isinstance(child, dict):
+            raise CosimError(f"{where}: {part!r} of {dotted} is not a section")
+        node = child
+    node[parts[-1]] = copy.deepcopy(value)
+
+
+def _read_yaml(path: Path, what: str) -> dict[str, Any]:
+    if not path.is_file():
+        raise CosimError(f"{path}: {what} not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise CosimError(f"{path}: malformed YAML: {str(exc).splitlines()[0]}") from None
+    if not isinstance(data, dict):
+        raise CosimError(f"{path}: expected a mapping of {what} fields at the top level")
+    return data
+
+
+def _resolve(base: dict[str, Any], layers: list[tuple[str, dict[str, Any]]]) -> dict[str, Any]:
+    data = copy.deepcopy(base)
+    for where, sets in layers:
+        for key, value in sets.items():
+            set_field(data, key, value, f"{where}.{key}")
+    return data
+
+
+def _no_outputs(scenario: Scenario) -> Scenario:
+    return scenario.model_copy(update={"outputs": scenario.outputs.model_copy(update={"trace": False, "plot": False})})
+
+
+def points(spec: StudyFile) -> list[dict[str, Any]]:
+    """Every grid point x every draw: the varied values of each point (the same for every variant)."""
+    grid = [dict(zip(spec.grid, combo, strict=True)) for combo in itertools.product(*spec.grid.values())]
+    if spec.sample is None:
+        return grid
+    draws = {key: dist.draw(np.random.default_rng([spec.seed, zlib.crc32(key.encode())]), spec.sample.n)
+             for key, dist in sorted(spec.sample.params.items())}
+    samples = [{key: draws[key][i] for key in spec.sample.params} for i in range(spec.sample.n)]
+    return [{**g, **s} for g in grid for s in samples]
+
+
+def load_study(path: str | Path) -> Study:
+    """Read and validate a study file and build every cell; CosimError names what is wrong."""
+    path = Path(path)
+    try:
+        spec = StudyFile.model_validate(_read_yaml(path, "study file"))
+    except ValidationError as exc:
+        raise CosimError(f"{path}: {describe_error(exc)}") from None
+    bases = []
+    for rel in spec.scenarios:
+        file = path.parent / rel
+        data = _read_yaml(file, "scenario file")
+        data.setdefault("name", file.stem)
+        bases.append((file, data))
+    # each key alone on the first base scenario first, so an error names the study key that caused it
+    first_file, first = bases[0]
+    first_point = points(spec)[0]
+    checks = [("set", spec.set)] + [(f"variants.{n}", s) for n, s in spec.variants.items()]
+    checks += [(f"grid.{k}" if k in spec.grid else f"sample.params.{k}", {k: v}) for k, v in first_point.items()]
+    for where, sets in checks:
+        try:
+            validate_scenario(_resolve(first, [(where, sets)]), source=str(first_file))
+        except CosimError as exc:
+            raise CosimError(f"{path}: {where}: {exc}") from None
+    cells = []
+    for file, base in bases:
+        for index, point in enumerate(points(spec)):
+            for vname, vsets in spec.variants.items():
+                layers = [("set", spec.set), ("point", point), (f"variants.{vname}", vsets)]
+                try:
+                    scenario = validate_scenario(_resolve(base, layers), source=str(file))
+                except CosimError as exc:
+                    raise CosimError(f"{path}: variant {vname} at {json.dumps(point)}: {exc}") from None
+                label = {"scenario": scenario.name, "variant": vname, "point": index, **point}
+                cells.append(Cell(label, _no_outputs(scenario)))
+    blob = json.dumps([spec.model_dump(mode="json"), [cell_hash(c) for c in cells]], sort_keys=True).encode()
+    varied = tuple(dict.fromkeys([*spec.grid, *(spec.sample.params if spec.sample else {})]))
+    return Study(path, spec, tuple(cells), varied, hashlib.sha256(blob).hexdigest()[:12])

@@ -1,0 +1,221 @@
+"""Group statistics of a study's episode table: report.md, report.json, heatmaps; the gates' statistics.
+
+Conventions (the project's, as in `cosim ablate` and `metrics.json`):
+- an errored episode (`ok` false) is never a success: it has no metrics here, is counted
+  in `errors`, and a gate on a group that holds one fails (`cosim.gates`);
+- `mean(m)` is over the episodes that ran and converged (a divergent episode's RMSE is
+  unbounded, its share is `rate(diverged)`), with a bootstrap 95 % interval;
+- rates carry Wilson 95 % intervals: `diverged` and `solver_fallback` (an episode with at
+  least one OSQP fallback) per episode that ran, `error` and `failed` (diverged or
+  errored) per episode, `v2x_rejected` per delivered V2X message;
+- `paired(m, A - B)`: m under variant A minus m under variant B on the same
+  (scenario, point, episode), over the pairs where both ran and converged.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cosim.stats import NONE, Estimate, bootstrap_mean, paired_difference, wilson
+
+RATES = ("diverged", "solver_fallback", "error", "failed", "v2x_rejected")
+MEANS = ("rmse_ey", "max_abs_ey", "mean_abs_delta")
+PAIR_KEYS = ("scenario", "point", "episode")
+
+
+class Frame:
+    """Columns of the episode table as numpy object arrays, with row selection."""
+
+    def __init__(self, cols: dict[str, np.ndarray]) -> None:
+        self.cols = cols
+        self.n = len(next(iter(cols.values()))) if cols else 0
+
+    @classmethod
+    def from_table(cls, table) -> Frame:
+        return cls({n: np.array(table.column(n).to_pylist(), dtype=object) for n in table.column_names})
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.cols[name] if name in self.cols else np.full(self.n, None, dtype=object)
+
+    def where(self, **match: Any) -> Frame:
+        mask = np.ones(self.n, dtype=bool)
+        for key, value in match.items():
+            mask &= np.array([_same(v, value) for v in self[key]], dtype=bool)
+        return Frame({k: v[mask] for k, v in self.cols.items()})
+
+    def values(self, name: str) -> list[Any]:
+        return list(dict.fromkeys(self[name].tolist()))
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self["ok"].astype(bool)
+
+    @property
+    def converged(self) -> np.ndarray:
+        return self.ok & ~np.array([bool(v) for v in self["diverged"]], dtype=bool)
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+        return math.isclose(a, b, rel_tol=1e-12, abs_tol=0.0)
+    return a == b
+
+
+def _float(col: np.ndarray) -> np.ndarray:
+    return np.array([np.nan if v is None else float(v) for v in col], dtype=float)
+
+
+def mean(f: Frame, metric: str) -> Estimate:
+    return bootstrap_mean(_float(f[metric][f.converged]))
+
+
+def extreme(f: Frame, metric: str, kind: str) -> Estimate:
+    vals = _float(f[metric][f.ok])
+    if not len(vals):
+        return NONE
+    v = float(np.max(vals) if kind == "max" else np.min(vals))
+    return Estimate(v, v, v, len(vals))
+
+
+def rate(f: Frame, flag: str) -> Estimate:
+    ok = f.ok
+    if flag == "error":
+        return wilson(int((~ok).sum()), f.n)
+    diverged = np.array([bool(v) for v in f["diverged"]], dtype=bool) & ok
+    if flag == "failed":
+        return wilson(int((~ok | diverged).sum()), f.n)
+    if flag == "diverged":
+        return wilson(int(diverged.sum()), int(ok.sum()))
+    if flag == "solver_fallback":
+        return wilson(int((_float(f["solver_fallbacks"][ok]) > 0).sum()), int(ok.sum()))
+    if flag == "v2x_rejected":
+        rej, acc = _float(f["v2x_rejected"][ok]), _float(f["v2x_accepted"][ok])
+        has = np.isfinite(rej) & np.isfinite(acc)
+        return wilson(int(rej[has].sum()), int(rej[has].sum() + acc[has].sum()))
+    raise KeyError(flag)
+
+
+def paired(f: Frame, metric: str, a: str, b: str) -> Estimate:
+    """Paired differences of `metric`, variant a minus variant b, on the same (scenario, point, episode)."""
+    sides = []
+    for name in (a, b):
+        g = f.where(variant=name)
+        conv = g.converged
+        keys = zip(*(g[k][conv].tolist() for k in PAIR_KEYS), strict=True)
+        sides.append(dict(zip(keys, _float(g[metric][conv]), strict=True)))
+    common = [k for k in sides[0] if k in sides[1]]
+    return paired_difference([sides[0][k] for k in common], [sides[1][k] for k in common])
+
+
+def group_stats(f: Frame) -> dict[str, Any]:
+    out: dict[str, Any] = {"episodes": f.n, "errors": int((~f.ok).sum())}
+    out["rates"] = {r: rate(f, r).as_dict() for r in RATES}
+    out["means"] = {m: mean(f, m).as_dict() for m in MEANS}
+    out["worst_max_abs_ey"] = extreme(f, "max_abs_ey", "max").as_dict()
+    return out
+
+
+def build_report(f: Frame, reference: str) -> dict[str, Any]:
+    groups, pairs = [], []
+    for scenario in f.values("scenario"):
+        s = f.where(scenario=scenario)
+        for variant in s.values("variant"):
+            groups.append({"scenario": scenario, "variant": variant, **group_stats(s.where(variant=variant))})
+        for variant in s.values("variant"):
+            if variant != reference and reference in s.values("variant"):
+                pairs.append({"scenario": scenario, "a": variant, "b": reference,
+                              **{m: paired(s, m, variant, reference).as_dict() for m in MEANS}})
+    return {"reference": reference, "groups": groups, "paired": pairs}
+
+
+def _iv(e: dict[str, Any], digits: int = 4, pct: bool = False) -> str:
+    if e["n"] == 0 or e["value"] is None:
+        return "n/a"
+    k = 100.0 if pct else 1.0
+    unit = " %" if pct else ""
+    d = 1 if pct else digits
+    return f"{e['value'] * k:.{d}f} [{e['low'] * k:.{d}f}, {e['high'] * k:.{d}f}]{unit}"
+
+
+def report_markdown(rep: dict[str, Any], title: str, meta: dict[str, str]) -> str:
+    lines = [f"# Study `{title}`", "", f"study hash `{meta.get('study_hash')}`, code `{meta.get('git_commit')}`.",
+             "Means over episodes that ran and converged, bootstrap 95 % intervals; rates with Wilson 95 % "
+             "intervals (V2X rejections per delivered message).", "",
+             "| scenario | variant | episodes | errors | diverged | solver fallback | V2X rejected | RMSE(e_y) [m] "
+             "| max|e_y| [m] | mean|δ| [rad] |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for g in rep["groups"]:
+        r, m = g["rates"], g["means"]
+        lines.append(f"| {g['scenario']} | {g['variant']} | {g['episodes']} | {g['errors']} | "
+                     f"{_iv(r['diverged'], pct=True)} | {_iv(r['solver_fallback'], pct=True)} | "
+                     f"{_iv(r['v2x_rejected'], pct=True)} | {_iv(m['rmse_ey'])} | {_iv(m['max_abs_ey'])} | "
+                     f"{_iv(m['mean_abs_delta'], 5)} |")
+    if rep["paired"]:
+        lines += ["", f"## Paired differences against `{rep['reference']}` (same draws)", "",
+                  "| scenario | variant − reference | pairs | ΔRMSE(e_y) [m] | Δmax|e_y| [m] | Δmean|δ| [rad] |",
+                  "|---|---|---|---|---|---|"]
+        for p in rep["paired"]:
+            lines.append(f"| {p['scenario']} | {p['a']} − {p['b']} | {p['rmse_ey']['n']} | {_iv(p['rmse_ey'], 5)} | "
+                         f"{_iv(p['max_abs_ey'], 5)} | {_iv(p['mean_abs_delta'], 6)} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_report(f: Frame, out: Path, title: str, reference: str, meta: dict[str, str]) -> dict[str, Any]:
+    rep = build_report(f, reference)
+    (out / "report.json").write_text(json.dumps({"study": title, **meta, **rep}, indent=2, sort_keys=True) + "\n")
+    (out / "report.md").write_text(report_markdown(rep, title, meta))
+    return rep
+
+
+def heatmaps(f: Frame, grid: list[str], out: Path, metric: str = "failed") -> list[Path]:
+    """For a 2-D grid: per scenario, one panel per variant of rate(failed) (or mean of `metric`) over the grid."""
+    from cosim.plots import plt, save
+
+    if len(grid) != 2:
+        return []
+    xs_key, ys_key = grid
+    paths = []
+    for scenario in f.values("scenario"):
+        s = f.where(scenario=scenario)
+        variants = s.values("variant")
+        xs, ys = sorted(s.values(xs_key)), sorted(s.values(ys_key))
+        fig, axes = plt.subplots(1, len(variants), figsize=(3.6 * len(variants), 3.2), squeeze=False)
+        for ax, variant in zip(axes[0], variants, strict=True):
+            v = s.where(variant=variant)
+            z = np.full((len(ys), len(xs)), np.nan)
+            for i, yv in enumerate(ys):
+                for j, xv in enumerate(xs):
+                    c = v.where(**{xs_key: xv, ys_key: yv})
+                    est = rate(c, metric) if metric in RATES else mean(c, metric)
+                    z[i, j] = est.value
+            im = ax.imshow(z, origin="lower", aspect="auto", cmap="viridis")
+            ax.set_xticks(range(len(xs)), [f"{x:g}" if isinstance(x, float) else str(x) for x in xs], fontsize=7)
+            ax.set_yticks(range(len(ys)), [f"{y:g}" if isinstance(y, float) else str(y) for y in ys], fontsize=7)
+            ax.set_xlabel(xs_key, fontsize=8)
+            ax.set_ylabel(ys_key, fontsize=8)
+            ax.set_title(variant, fontsize=9)
+            fig.colorbar(im, ax=ax, fraction=0.046)
+        fig.suptitle(f"{scenario}: {'rate' if metric in RATES else 'mean'}({metric})", fontsize=10)
+        path = out / f"heatmap_{scenario}_{metric}.png"
+        save(fig, path)
+        paths.append(path)
+    return paths
+
+
+def chart_rows(f: Frame) -> list[dict[str, Any]]:
+    """Rows for the existing ablation chart (`cosim.plots.plot_ablation_chart`)."""
+    rows = []
+    for scenario in f.values("scenario"):
+        s = f.where(scenario=scenario)
+        for variant in s.values("variant"):
+            g = s.where(variant=variant)
+            conv = g.converged
+            rows.append({"scenario": scenario, "variant": variant,
+                         "rmse_ey_mean": float(np.mean(_float(g["rmse_ey"][conv]))) if conv.any() else None,
+                         "max_abs_ey_mean": float(np.mean(_float(g["max_abs_ey"][conv]))) if conv.any() else None,
+                         "diverged": int((g.ok & ~conv).sum())})
+    return rows
