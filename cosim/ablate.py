@@ -10,6 +10,7 @@ RMSE, max|e_y| and divergences per scheduler and scenario).
 from __future__ import annotations
 
 import json
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,7 +18,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from cosim.batch import Cell, run_cells
+from cosim.batch import Cell, run_batch
 from cosim.errors import CosimError
 from cosim.scenario import load_scenario
 
@@ -100,7 +101,7 @@ def summarize(cells: list[Cell], docs: list[dict]) -> list[dict[str, Any]]:
         groups.setdefault((cell.label["scenario"], variant_name(cell.label)), []).extend(doc["episodes"])
     rows = []
     for (scenario, variant), eps in groups.items():
-        ok = [e for e in eps if "rmse_ey" in e]
+        ok = [e for e in eps if "rmse_ey" in e and "error" not in e]  # a partial trace is an error, not a run
         conv = [e for e in ok if not e["diverged"]]
         rows.append({
             "scenario": scenario, "variant": variant, "episodes": len(eps),
@@ -126,11 +127,18 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     return "\n".join(out) + "\n"
 
 
-def ablate(plan: AblationPlan, out: Path, workers: int = 2) -> list[dict[str, Any]]:
+def ablate(plan: AblationPlan, out: Path, workers: int = 2, backend: str = "local",
+           address: str | None = None) -> list[dict[str, Any]]:
+    """The ablation preset of the batch runner; errored episodes are counted in `errors` and reported."""
     from cosim.plots import plot_ablation_chart, plot_ablation_traces
+    from cosim.study_run import failure_summary
 
     cells = plan_cells(plan)
-    docs = run_cells(cells, out / "store", workers=workers, desc="ablate", keep_traces=True)
+    outcome = run_batch(cells, out / "store", workers=workers, desc="ablate", keep_traces=True, backend=backend,
+                        address=address)
+    docs = outcome.docs
+    if outcome.failed:
+        print(failure_summary(outcome), file=sys.stderr)
     rows = summarize(cells, docs)
     results = {"rows": rows, "cells": [{"label": c.label, "hash": d["hash"], "episodes": d["episodes"]}
                                        for c, d in zip(cells, docs, strict=True)]}

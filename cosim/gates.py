@@ -12,7 +12,8 @@ gates:
 
 A check is `STAT OP NUMBER` with OP one of <=, <, >=, >, == and STAT one of
 `mean(m)`, `max(m)`, `min(m)`, `rate(flag)`, `paired(m, A - B)`, or `lower95(...)` /
-`upper95(...)` around mean, rate or paired (the bound of its 95 % interval). It is
+`upper95(...)` around mean, rate or paired (the bound of its 95 % interval); A and B
+are two variants, or two scenarios (`paired(rmse_ey, spoofed - icy_curve)`). It is
 parsed by one regular expression, never evaluated as code. A gate fails when its
 comparison is false, when no episode matches `where`, or when the matched episodes hold
 an errored episode (an error is never a success; `rate(error)` and `rate(failed)`
@@ -109,16 +110,16 @@ def load_gates(path: str | Path) -> list[Gate]:
 
 def evaluate(gates: list[Gate], frame: sr.Frame) -> list[dict[str, Any]]:
     """Each gate's outcome: passed, value, its interval, the number compared, the threshold, and why."""
-    variants = set(frame.values("variant"))
+    variants, scenarios = set(frame.values("variant")), set(frame.values("scenario"))
     results = []
     for gate in gates:
         for key in gate.where:
             if key not in frame.cols:
                 raise CosimError(f"gate {gate.name!r}: where.{key}: no such column in the results")
         c = parse_check(gate.check)
-        for v in (c.a, c.b):
-            if v is not None and v not in variants:
-                raise CosimError(f"gate {gate.name!r}: variant {v!r} is not in the results ({sorted(variants)})")
+        if c.a is not None and not ({c.a, c.b} <= variants or {c.a, c.b} <= scenarios):
+            raise CosimError(f"gate {gate.name!r}: {c.a} - {c.b}: expected two variants {sorted(variants)} "
+                             f"or two scenarios {sorted(scenarios)}")
         sub = frame.where(**gate.where)
         if c.func == "paired":
             est = sr.paired(sub, c.arg, c.a, c.b)

@@ -33,6 +33,8 @@ class ReproduceOptions:
     workers: int = 2
     paper_dir: Path = PAPER_DIR
     weights_dir: Path | None = None  # None: the committed actors
+    backend: str = "local"  # the batch runner's backend (`cosim.backends`)
+    address: str | None = None  # ray: a cluster to join
 
 
 def _scenario(opts: ReproduceOptions, task: str, kind: str, sac_seed: int | None, lam: float | None) -> Scenario:
@@ -180,7 +182,8 @@ def figure1(opts: ReproduceOptions, out: Path) -> None:
 def reproduce(out: Path, opts: ReproduceOptions = ReproduceOptions()) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     cells = plan(opts)
-    docs = run_cells(cells, out / "store", workers=opts.workers, desc="reproduce")
+    docs = run_cells(cells, out / "store", workers=opts.workers, desc="reproduce", backend=opts.backend,
+                     address=opts.address)
     res = aggregate(cells, docs)
     (out / "results.json").write_text(json.dumps(res, indent=2, sort_keys=True, default=str) + "\n")
     figure1(opts, out)

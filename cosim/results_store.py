@@ -80,11 +80,20 @@ def _v2x_columns(v2x: dict[str, Any] | None) -> dict[str, Any]:
     return out
 
 
-def _column(values: list[Any]):
+def _types() -> dict[str, Any]:
+    """Fixed types for the columns that may be all null in one study (no V2X, no error, no SAC)."""
+    import pyarrow as pa
+
+    floats = dict.fromkeys(("rmse_ey", "max_abs_ey", "mean_abs_delta", "final_ey"), pa.float64())
+    ints = dict.fromkeys(("solver_fallbacks", "sac_seed", "v2x_accepted", "v2x_rejected"), pa.int64())
+    return {**floats, **ints, "diverged": pa.bool_(), "error": pa.string(), "scheduler": pa.string()}
+
+
+def _column(values: list[Any], type_=None):
     import pyarrow as pa
 
     try:
-        return pa.array(values)
+        return pa.array(values, type=type_)
     except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types (e.g. a choice of lists): JSON text
         return pa.array([None if v is None else json.dumps(v, sort_keys=True) for v in values])
 
@@ -97,7 +106,8 @@ def write_parquet(rows: list[dict[str, Any]], path: Path, meta: dict[str, str]) 
     names: list[str] = []
     for row in rows:
         names += [k for k in row if k not in names]
-    table = pa.table({n: _column([r.get(n) for r in rows]) for n in names})
+    types = _types()
+    table = pa.table({n: _column([r.get(n) for r in rows], types.get(n)) for n in names})
     table = table.replace_schema_metadata({f"cosim.{k}": v for k, v in meta.items()})
     tmp = path.with_name(f".{path.name}.tmp")
     pq.write_table(table, tmp, compression="zstd")

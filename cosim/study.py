@@ -218,6 +218,9 @@ def load_study(path: str | Path) -> Study:
     try:
         spec = StudyFile.model_validate(_read_yaml(path, "study file"))
     except ValidationError as exc:
+        unknown = [e for e in exc.errors() if e["type"] == "extra_forbidden"]  # a typo first, not what it hides
+        if unknown:
+            raise CosimError(f"{path}: field {'.'.join(map(str, unknown[0]['loc']))}: unknown key") from None
         raise CosimError(f"{path}: {describe_error(exc)}") from None
     bases = []
     for rel in spec.scenarios:

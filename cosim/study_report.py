@@ -9,7 +9,8 @@ Conventions (the project's, as in `cosim ablate` and `metrics.json`):
   least one OSQP fallback) per episode that ran, `error` and `failed` (diverged or
   errored) per episode, `v2x_rejected` per delivered V2X message;
 - `paired(m, A - B)`: m under variant A minus m under variant B on the same
-  (scenario, point, episode), over the pairs where both ran and converged.
+  (scenario, point, episode), over the pairs where both ran and converged; A and B may
+  instead be two scenarios of the study, paired on (variant, point, episode).
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ from cosim.stats import NONE, Estimate, bootstrap_mean, paired_difference, wilso
 
 RATES = ("diverged", "solver_fallback", "error", "failed", "v2x_rejected")
 MEANS = ("rmse_ey", "max_abs_ey", "mean_abs_delta")
-PAIR_KEYS = ("scenario", "point", "episode")
 
 
 class Frame:
@@ -100,13 +100,26 @@ def rate(f: Frame, flag: str) -> Estimate:
     raise KeyError(flag)
 
 
+def contrast(f: Frame, a: str, b: str) -> str | None:
+    """What `A - B` contrasts: two variants, or two scenarios (e.g. spoofed - icy_curve); None if neither."""
+    for dim in ("variant", "scenario"):
+        if {a, b} <= set(f.values(dim)):
+            return dim
+    return None
+
+
 def paired(f: Frame, metric: str, a: str, b: str) -> Estimate:
-    """Paired differences of `metric`, variant a minus variant b, on the same (scenario, point, episode)."""
+    """Paired differences of `metric`, a minus b, on the same draw: a and b are two variants (paired on
+    scenario, point, episode) or two scenarios (paired on variant, point, episode)."""
+    dim = contrast(f, a, b)
+    if dim is None:
+        return NONE
+    keys_of = [k for k in ("scenario", "variant", "point", "episode") if k != dim]
     sides = []
     for name in (a, b):
-        g = f.where(variant=name)
+        g = f.where(**{dim: name})
         conv = g.converged
-        keys = zip(*(g[k][conv].tolist() for k in PAIR_KEYS), strict=True)
+        keys = zip(*(g[k][conv].tolist() for k in keys_of), strict=True)
         sides.append(dict(zip(keys, _float(g[metric][conv]), strict=True)))
     common = [k for k in sides[0] if k in sides[1]]
     return paired_difference([sides[0][k] for k in common], [sides[1][k] for k in common])
