@@ -1,0 +1,99 @@
+"""Batch throughput: episodes/s per core on the scheduler suite, 1 vs 2 workers on the local pool and Ray,
+Ray's fixed cost per task, and a 1 000 000-episode study projected from these figures.
+
+    python benchmarks/bench_batch.py [--suite scenarios/suite.yaml] [--skip-ray]
+
+Each run computes the same cells (the ablation preset: every scheduler variant of the
+hybrid and the MPC on every scenario of the suite, SAC seed 0) into a fresh store, so
+nothing is resumed. Ratios are taken in this process against the one-worker local run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _noop(i: int) -> int:
+    return i
+
+
+def timed_run(cells, backend: str, workers: int) -> float:
+    from cosim.batch import run_batch
+
+    with tempfile.TemporaryDirectory() as d:
+        t = time.perf_counter()
+        out = run_batch(cells, Path(d) / "store", workers=workers, backend=backend, desc=f"{backend}x{workers}")
+        wall = time.perf_counter() - t
+    assert not out.failed and out.computed == len({c.scenario.model_dump_json() for c in cells})
+    return wall
+
+
+def ray_fixed_cost(n: int = 400) -> tuple[float, float]:
+    """(ms per no-op task submitted and fetched one at a time, ms per task with all in flight)."""
+    import ray
+
+    task = ray.remote(num_cpus=1)(_noop)
+    ray.get([task.remote(i) for i in range(20)])  # warm the workers
+    t = time.perf_counter()
+    for i in range(n // 4):
+        ray.get(task.remote(i))
+    serial = (time.perf_counter() - t) / (n // 4) * 1e3
+    t = time.perf_counter()
+    ray.get([task.remote(i) for i in range(n)])
+    return serial, (time.perf_counter() - t) / n * 1e3
+
+
+def main() -> None:
+    from cosim.ablate import AblationPlan, plan_cells, suite_files
+
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--suite", default=str(ROOT / "scenarios" / "suite.yaml"))
+    ap.add_argument("--skip-ray", action="store_true")
+    args = ap.parse_args()
+    cells = plan_cells(AblationPlan(scenarios=suite_files(Path(args.suite))))
+    episodes = sum(len(c.scenario.episodes()) for c in cells)
+    steps = sum(len(c.scenario.episodes()) * c.scenario.n_steps for c in cells)
+    print(f"{len(cells)} cells, {episodes} episodes, {steps} steps; mean cell {steps / len(cells):.0f} steps")
+    walls = {("local", 1): timed_run(cells, "local", 1), ("local", 2): timed_run(cells, "local", 2)}
+    if not args.skip_ray:
+        import ray
+
+        for workers in (1, 2):
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level="ERROR",
+                     object_store_memory=200 * 2**20)
+            walls[("ray", workers)] = timed_run(cells, "ray", workers)
+            if workers == 2:
+                serial_ms, pipelined_ms = ray_fixed_cost()
+            ray.shutdown()
+    base = walls[("local", 1)]
+    print("| backend | workers | wall [s] | episodes/s | episodes/s per worker | speed-up vs local x1 |")
+    print("|---|---|---|---|---|---|")
+    for (backend, workers), wall in walls.items():
+        print(f"| {backend} | {workers} | {wall:.1f} | {episodes / wall:.2f} | {episodes / wall / workers:.2f} | "
+              f"{base / wall:.2f} |")
+    per_core = episodes / base
+    print(f"\nepisodes/s per core (local, one worker in the driver): {per_core:.2f}; mean cell "
+          f"{base / len(cells) * 1e3:.0f} ms")
+    if not args.skip_ray:
+        print(f"Ray no-op task: {serial_ms:.2f} ms submitted and fetched one at a time, {pipelined_ms:.2f} ms each "
+              f"with {400} in flight (the driver's ceiling: {1e3 / pipelined_ms:.0f} tasks/s)")
+        ray_cost = (walls[("ray", 1)] - base) / len(cells) * 1e3
+        print(f"Ray's extra cost per cell at one worker (ray x1 - local x1): {ray_cost:.0f} ms")
+        eff = base / walls[("ray", 2)] / 2
+        print("\nprojection, 1 000 000 episodes of this suite's mix, nodes of 2 cores like this one, "
+              f"at the measured 2-worker Ray efficiency ({eff:.2f}) and a driver ceiling of "
+              f"{1e3 / pipelined_ms:.0f} cells/s (one episode per cell):")
+        for nodes in (1, 8, 64):
+            compute_h = 1e6 / (per_core * 2 * nodes * eff) / 3600
+            driver_h = 1e6 * pipelined_ms / 1e3 / 3600
+            print(f"  {nodes:>2} nodes: {max(compute_h, driver_h):7.2f} h (compute {compute_h:.2f} h, "
+                  f"driver bound {driver_h:.2f} h)")
+
+
+if __name__ == "__main__":
+    main()
