@@ -164,3 +164,13 @@ def test_results_queries(study_out, capsys):
     assert main(["results", str(study_out), "--sql", "SELECT nope FROM episodes"]) == 2
     assert main(["results", str(study_out), "--group-by", "nope"]) == 2
     assert main(["results", str(study_out / "missing")]) == 2
+
+
+def test_the_ci_study_and_its_gates_load():
+    from cosim.gates import load_gates
+
+    study = load_study(ROOT / "scenarios" / "ci" / "study.yaml")
+    assert len(study.cells) == 4 * 5 * 3 and study.reference == "hybrid/fixed"
+    gates = load_gates(ROOT / "scenarios" / "ci" / "gates.yaml")
+    kinds = {parse_check(g.check).func for g in gates}
+    assert kinds == {"mean", "max", "rate", "paired"} and len(gates) == 17
