@@ -11,6 +11,8 @@ nothing is resumed. Ratios are taken in this process against the one-worker loca
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -22,15 +24,22 @@ def _noop(i: int) -> int:
     return i
 
 
-def timed_run(cells, backend: str, workers: int) -> float:
+def _cpu_s() -> float:
+    """CPU time of this process and of its finished children (the local pool's workers, once joined)."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def timed_run(cells, backend: str, workers: int) -> tuple[float, float]:
+    """(wall s, CPU s of the driver and its joined children: the local pool's workers, not Ray's)."""
     from cosim.batch import run_batch
 
     with tempfile.TemporaryDirectory() as d:
-        t = time.perf_counter()
+        t, c = time.perf_counter(), _cpu_s()
         out = run_batch(cells, Path(d) / "store", workers=workers, backend=backend, desc=f"{backend}x{workers}")
-        wall = time.perf_counter() - t
+        wall, cpu = time.perf_counter() - t, _cpu_s() - c
     assert not out.failed and out.computed == len({c.scenario.model_dump_json() for c in cells})
-    return wall
+    return wall, cpu
 
 
 def ray_fixed_cost(n: int = 400) -> tuple[float, float]:
@@ -59,6 +68,7 @@ def main() -> None:
     episodes = sum(len(c.scenario.episodes()) for c in cells)
     steps = sum(len(c.scenario.episodes()) * c.scenario.n_steps for c in cells)
     print(f"{len(cells)} cells, {episodes} episodes, {steps} steps; mean cell {steps / len(cells):.0f} steps")
+    load = os.getloadavg()
     walls = {("local", 1): timed_run(cells, "local", 1), ("local", 2): timed_run(cells, "local", 2)}
     if not args.skip_ray:
         import ray
@@ -70,23 +80,27 @@ def main() -> None:
             if workers == 2:
                 serial_ms, pipelined_ms = ray_fixed_cost()
             ray.shutdown()
-    base = walls[("local", 1)]
-    print("| backend | workers | wall [s] | episodes/s | episodes/s per worker | speed-up vs local x1 |")
-    print("|---|---|---|---|---|---|")
-    for (backend, workers), wall in walls.items():
-        print(f"| {backend} | {workers} | {wall:.1f} | {episodes / wall:.2f} | {episodes / wall / workers:.2f} | "
-              f"{base / wall:.2f} |")
-    per_core = episodes / base
-    print(f"\nepisodes/s per core (local, one worker in the driver): {per_core:.2f}; mean cell "
-          f"{base / len(cells) * 1e3:.0f} ms")
+    base = walls[("local", 1)][0]
+    print(f"load average before: {load}, after: {os.getloadavg()} (on {os.cpu_count()} CPUs)")
+    print("| backend | workers | wall [s] | CPU [s] | episodes/s | episodes/s per worker | speed-up vs local x1 |")
+    print("|---|---|---|---|---|---|---|")
+    for (backend, workers), (wall, cpu) in walls.items():
+        cpu_text = f"{cpu:.1f}" if backend == "local" else "n/a"
+        print(f"| {backend} | {workers} | {wall:.1f} | {cpu_text} | {episodes / wall:.2f} | "
+              f"{episodes / wall / workers:.2f} | {base / wall:.2f} |")
+    per_core = episodes / walls[("local", 1)][1]
+    print(f"\nepisodes/s per CPU-second (local, one worker in the driver): {per_core:.2f}; "
+          f"CPU per cell {walls[('local', 1)][1] / len(cells) * 1e3:.0f} ms, "
+          f"{walls[('local', 1)][1] / steps * 1e6:.0f} us per step; the 2-worker pool spends "
+          f"{walls[('local', 2)][1] / walls[('local', 1)][1]:.2f}x that CPU (process start-up, imports)")
     if not args.skip_ray:
         print(f"Ray no-op task: {serial_ms:.2f} ms submitted and fetched one at a time, {pipelined_ms:.2f} ms each "
               f"with {400} in flight (the driver's ceiling: {1e3 / pipelined_ms:.0f} tasks/s)")
-        ray_cost = (walls[("ray", 1)] - base) / len(cells) * 1e3
+        ray_cost = (walls[("ray", 1)][0] - base) / len(cells) * 1e3
         print(f"Ray's extra cost per cell at one worker (ray x1 - local x1): {ray_cost:.0f} ms")
-        eff = base / walls[("ray", 2)] / 2
+        eff = 0.9  # assumed parallel efficiency per core (see RESULTS.md: not measurable on a shared machine)
         print("\nprojection, 1 000 000 episodes of this suite's mix, nodes of 2 cores like this one, "
-              f"at the measured 2-worker Ray efficiency ({eff:.2f}) and a driver ceiling of "
+              f"{per_core:.2f} episodes per CPU-second, parallel efficiency {eff} and a driver ceiling of "
               f"{1e3 / pipelined_ms:.0f} cells/s (one episode per cell):")
         for nodes in (1, 8, 64):
             compute_h = 1e6 / (per_core * 2 * nodes * eff) / 3600

@@ -77,6 +77,19 @@ def run_local(todo: dict[str, Cell], on_done: OnDone, workers: int, keep_traces:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
+def _reachable(address: str) -> None:
+    """Fail at once on a HOST:PORT nothing listens on (Ray itself retries for minutes)."""
+    import socket
+
+    host, sep, port = address.rpartition(":")
+    if address == "auto" or not sep or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host or "127.0.0.1", int(port)), timeout=5).close()
+    except OSError as exc:
+        raise CosimError(f"--address {address}: no Ray head node answers there ({exc})") from None
+
+
 def run_ray(todo: dict[str, Cell], on_done: OnDone, workers: int, keep_traces: bool = False,
             address: str | None = None) -> None:
     """Compute `todo` as Ray tasks; `on_done(hash, doc)` per cell, in the driver."""
@@ -90,6 +103,7 @@ def run_ray(todo: dict[str, Cell], on_done: OnDone, workers: int, keep_traces: b
                 ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level="ERROR",
                          object_store_memory=200 * 2**20)
             else:
+                _reachable(address)
                 ray.init(address=address, log_to_driver=False, logging_level="ERROR")
         except (ConnectionError, RuntimeError, ValueError) as exc:
             raise CosimError(f"--address {address}: cannot join the Ray cluster: {exc}".splitlines()[0]) from None

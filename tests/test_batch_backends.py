@@ -217,3 +217,11 @@ def test_ablation_counts_a_partial_trace_as_an_error_not_a_run():
     partial = {**ok, "episode": 1, "rmse_ey": 0.001, "error": "ego left the network"}
     (row,) = summarize([cell], [{"episodes": [ok, partial]}])
     assert (row["episodes"], row["errors"], row["diverged"], row["rmse_ey_mean"]) == (2, 1, 0, 0.03)
+
+
+def test_a_ray_address_nobody_answers_on_is_one_line_and_exit_2(study_path, tmp_path, capsys):
+    assert main(["batch", str(study_path), "--out", str(tmp_path / "o"), "--backend", "ray",
+                 "--address", "127.0.0.1:1"]) == 2
+    assert "--address 127.0.0.1:1: no Ray head node answers there" in capsys.readouterr().err
+    assert main(["batch", str(study_path), "--out", str(tmp_path / "o"), "--address", "auto"]) == 2
+    assert "only the ray backend joins a cluster" in capsys.readouterr().err
