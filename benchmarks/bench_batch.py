@@ -63,36 +63,42 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--suite", default=str(ROOT / "scenarios" / "suite.yaml"))
     ap.add_argument("--skip-ray", action="store_true")
+    ap.add_argument("--repeats", type=int, default=2)
     args = ap.parse_args()
     cells = plan_cells(AblationPlan(scenarios=suite_files(Path(args.suite))))
     episodes = sum(len(c.scenario.episodes()) for c in cells)
     steps = sum(len(c.scenario.episodes()) * c.scenario.n_steps for c in cells)
     print(f"{len(cells)} cells, {episodes} episodes, {steps} steps; mean cell {steps / len(cells):.0f} steps")
     load = os.getloadavg()
-    walls = {("local", 1): timed_run(cells, "local", 1), ("local", 2): timed_run(cells, "local", 2)}
-    if not args.skip_ray:
-        import ray
+    walls: dict[tuple[str, int], tuple[float, float]] = {}
+    configs = [("local", 1), ("local", 2)] + ([] if args.skip_ray else [("ray", 1), ("ray", 2)])
+    for _ in range(args.repeats):  # interleaved, best wall of the repeats (the machine is shared)
+        for backend, workers in configs:
+            if backend == "ray":
+                import ray
 
-        for workers in (1, 2):
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level="ERROR",
-                     object_store_memory=200 * 2**20)
-            walls[("ray", workers)] = timed_run(cells, "ray", workers)
-            if workers == 2:
+                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level="ERROR",
+                         object_store_memory=200 * 2**20)
+            res = timed_run(cells, backend, workers)
+            if (backend, workers) == ("ray", 2):
                 serial_ms, pipelined_ms = ray_fixed_cost()
-            ray.shutdown()
+            if backend == "ray":
+                ray.shutdown()
+            best = walls.get((backend, workers))
+            walls[(backend, workers)] = res if best is None or res[0] < best[0] else best
     base = walls[("local", 1)][0]
     print(f"load average before: {load}, after: {os.getloadavg()} (on {os.cpu_count()} CPUs)")
-    print("| backend | workers | wall [s] | CPU [s] | episodes/s | episodes/s per worker | speed-up vs local x1 |")
+    print("| backend | workers | best wall [s] | CPU [s] (best run) | episodes/s | episodes/s per worker "
+          "| speed-up vs local x1 |")
     print("|---|---|---|---|---|---|---|")
     for (backend, workers), (wall, cpu) in walls.items():
-        cpu_text = f"{cpu:.1f}" if backend == "local" else "n/a"
+        cpu_text = f"{cpu:.1f}" if (backend, workers) == ("local", 1) else "n/a"  # others: not our children
         print(f"| {backend} | {workers} | {wall:.1f} | {cpu_text} | {episodes / wall:.2f} | "
               f"{episodes / wall / workers:.2f} | {base / wall:.2f} |")
     per_core = episodes / walls[("local", 1)][1]
     print(f"\nepisodes/s per CPU-second (local, one worker in the driver): {per_core:.2f}; "
           f"CPU per cell {walls[('local', 1)][1] / len(cells) * 1e3:.0f} ms, "
-          f"{walls[('local', 1)][1] / steps * 1e6:.0f} us per step; the 2-worker pool spends "
-          f"{walls[('local', 2)][1] / walls[('local', 1)][1]:.2f}x that CPU (process start-up, imports)")
+          f"{walls[('local', 1)][1] / steps * 1e6:.0f} us per step")
     if not args.skip_ray:
         print(f"Ray no-op task: {serial_ms:.2f} ms submitted and fetched one at a time, {pipelined_ms:.2f} ms each "
               f"with {400} in flight (the driver's ceiling: {1e3 / pipelined_ms:.0f} tasks/s)")
