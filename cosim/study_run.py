@@ -28,8 +28,14 @@ class StudyOutcome:
 
 def run_study(study: Study, out: Path, workers: int = 2, backend: str = "local", address: str | None = None,
               retry_errors: bool = True, heatmap_metric: str = "failed") -> StudyOutcome:
+    from cosim.errors import CosimError
+    from cosim.gates import METRICS
     from cosim.plots import plot_ablation_chart
+    from cosim.study_report import RATES
 
+    if heatmap_metric not in (*RATES, *METRICS):
+        raise CosimError(f"--heatmap: expected a rate {list(RATES)} or a metric {list(METRICS)}, "
+                         f"got {heatmap_metric!r}")
     out.mkdir(parents=True, exist_ok=True)
     batch = run_batch(list(study.cells), out / "store", workers=workers, desc=study.spec.name, backend=backend,
                       address=address, retry_errors=retry_errors)

@@ -174,3 +174,21 @@ def test_the_ci_study_and_its_gates_load():
     gates = load_gates(ROOT / "scenarios" / "ci" / "gates.yaml")
     kinds = {parse_check(g.check).func for g in gates}
     assert kinds == {"mean", "max", "rate", "paired"} and len(gates) == 17
+
+
+def test_batch_check_writes_junit_and_exits_1_on_a_failed_gate(study_out, tmp_path, capsys):
+    study = study_out.parent / "study.yaml"
+    gates = tmp_path / "g.yaml"
+    gates.write_text("gates:\n  - {name: never diverges, check: 'rate(diverged) <= 0'}\n")
+    junit = tmp_path / "j.xml"
+    args = ["batch", str(study), "--out", str(study_out), "--workers", "1", "--check", str(gates)]
+    assert main([*args, "--junit", str(junit), "--heatmap", "rmse_ey"]) == 0  # resumed: nothing computed
+    assert "16 cells (0 computed now)" in capsys.readouterr().out
+    assert ET.parse(junit).getroot().get("failures") == "0"
+    assert (study_out / "heatmap_nominal_rmse_ey.png").stat().st_size > 5000
+    gates.write_text("gates:\n  - {name: tight, check: 'mean(rmse_ey) <= 0.001', where: {variant: pid}}\n")
+    assert main([*args, "--junit", str(junit)]) == 1
+    assert ET.parse(junit).getroot().get("failures") == "1"
+    assert main(["batch", str(study), "--out", str(study_out), "--junit", str(junit)]) == 2
+    assert main(["batch", str(study), "--out", str(study_out), "--heatmap", "nonsense"]) == 2
+    assert "--heatmap: expected" in capsys.readouterr().err
