@@ -230,7 +230,8 @@ def load_study(path: str | Path) -> Study:
         bases.append((file, data))
     # each key alone on the first base scenario first, so an error names the study key that caused it
     first_file, first = bases[0]
-    first_point = points(spec)[0]
+    every_point = points(spec)
+    first_point = every_point[0]
     checks = [("set", spec.set)] + [(f"variants.{n}", s) for n, s in spec.variants.items()]
     checks += [(f"grid.{k}" if k in spec.grid else f"sample.params.{k}", {k: v}) for k, v in first_point.items()]
     for where, sets in checks:
@@ -240,7 +241,7 @@ def load_study(path: str | Path) -> Study:
             raise CosimError(f"{path}: {where}: {exc}") from None
     cells = []
     for file, base in bases:
-        for index, point in enumerate(points(spec)):
+        for index, point in enumerate(every_point):
             for vname, vsets in spec.variants.items():
                 layers = [("set", spec.set), ("point", point), (f"variants.{vname}", vsets)]
                 try:
