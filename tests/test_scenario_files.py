@@ -8,7 +8,8 @@ from cosim.ablate import suite_files
 from cosim.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
-FILES = sorted(p for p in SCENARIOS.rglob("*.yaml") if p.name != "suite.yaml")
+# scenarios/ci/ holds a study and its gates, not scenarios (tests/test_gates.py loads them)
+FILES = sorted(p for p in SCENARIOS.rglob("*.yaml") if p.name != "suite.yaml" and p.parent.name != "ci")
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: str(p.relative_to(SCENARIOS)))
