@@ -92,6 +92,13 @@ def cmdline(pid: int) -> str:
         return ""
 
 
+def running(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 def start(study: Path, out: Path, backend: str) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "cosim.cli", "batch", str(study), "--out", str(out), "--workers", "2",
            "--backend", backend]
@@ -165,16 +172,22 @@ def test_a_worker_killed_mid_cell_is_retried(study_path, reference, tmp_path, ba
 
 
 @pytest.mark.slow
-def test_ctrl_c_stops_and_leaves_a_resumable_store(study_path, reference, tmp_path):
+@pytest.mark.parametrize("backend", ["local", "ray"])
+def test_ctrl_c_stops_and_leaves_a_resumable_store(study_path, reference, tmp_path, backend):
     out = tmp_path / "out"
-    proc = start(study_path, out, "local")
+    proc = start(study_path, out, backend)
     wait_for_cells(out, 1, proc)
+    tree = descendants(proc.pid)
     os.killpg(proc.pid, signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=60)
+    stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "rerun the same command to resume" in stderr
+    deadline = time.time() + 15  # workers (and Ray) stop too; exited ones may stay zombies until reaped
+    while time.time() < deadline and [p for p in tree if running(p)]:
+        time.sleep(0.2)
+    assert not [p for p in tree if running(p)]
     before = {p: p.stat().st_mtime_ns for p in (out / "store" / "cells").glob("*.json")}
     assert 1 <= len(before) < N_CELLS and not list((out / "store" / "cells").glob(".*.tmp"))
-    assert main(["batch", str(study_path), "--out", str(out)]) == 0
+    assert main(["batch", str(study_path), "--out", str(out), "--backend", backend]) == 0
     assert all(p.stat().st_mtime_ns == t for p, t in before.items())
     same_results(reference, out)
 
