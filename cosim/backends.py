@@ -21,6 +21,7 @@ of a million cells does not put a million futures in the driver's memory.
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -38,6 +39,29 @@ def _compute(cell: Cell, keep_traces: bool) -> dict[str, Any]:
     return run_cell(cell, keep_traces)
 
 
+def _die_with_driver(driver_pid: int, poll_s: float = 0.5) -> None:
+    """Worker initializer: end this worker once the driver is gone (even by kill -9), within ``poll_s``.
+
+    The pool's workers are children of the forkserver, not of the driver, so a parent-death signal
+    would not see the driver die: a daemon thread looks for the driver's process instead.
+    """
+    import os
+    import threading
+    import time
+
+    def watch() -> None:
+        while True:
+            time.sleep(poll_s)
+            try:
+                os.kill(driver_pid, 0)
+            except ProcessLookupError:
+                os._exit(3)  # nothing of this worker's is worth keeping: the driver stores the cells
+            except PermissionError:  # the pid exists (another user's now): keep watching
+                pass
+
+    threading.Thread(target=watch, name="cosim-driver-watch", daemon=True).start()
+
+
 def run_local(todo: dict[str, Cell], on_done: OnDone, workers: int, keep_traces: bool = False,
               address: str | None = None) -> None:
     """Compute `todo` in a process pool (in this process for one worker); `on_done(hash, doc)` per cell."""
@@ -52,7 +76,8 @@ def run_local(todo: dict[str, Cell], on_done: OnDone, workers: int, keep_traces:
     ctx = mp.get_context("forkserver")
     while pending:
         queue = list(pending)
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_die_with_driver,
+                                   initargs=(os.getpid(),))
         running: dict[Any, str] = {}
         try:
             while queue or running:

@@ -238,3 +238,54 @@ def test_a_ray_address_nobody_answers_on_is_one_line_and_exit_2(study_path, tmp_
     assert "--address 127.0.0.1:1: no Ray head node answers there" in capsys.readouterr().err
     assert main(["batch", str(study_path), "--out", str(tmp_path / "o"), "--address", "auto"]) == 2
     assert "only the ray backend joins a cluster" in capsys.readouterr().err
+
+
+def _descendants(pid: int) -> set[int]:
+    out, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            tasks = list(Path(f"/proc/{p}/task").iterdir())
+        except FileNotFoundError:
+            continue
+        for task in tasks:
+            try:
+                kids = [int(c) for c in (task / "children").read_text().split()]
+            except FileNotFoundError:
+                continue
+            out.update(kids)
+            todo += kids
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return "State:\tZ" not in Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.slow
+def test_workers_end_when_the_driver_is_killed(tmp_path):
+    """kill -9 of `cosim ablate` (the local pool): its workers and forkserver do not outlive it."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cmd = [sys.executable, "-m", "cosim.cli", "ablate", str(ROOT / "scenarios/corner_ics.yaml"), "--workers", "2",
+           "--controllers", "hybrid", "--out", str(tmp_path / "abl")]
+    driver = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60
+    while len(_descendants(driver.pid)) < 3 and time.monotonic() < deadline:  # forkserver + 2 workers
+        time.sleep(0.1)
+    family = _descendants(driver.pid)
+    assert len(family) >= 3, "the pool did not start"
+    os.kill(driver.pid, signal.SIGKILL)
+    killed = time.monotonic()
+    driver.wait()
+    while any(_alive(p) for p in family) and time.monotonic() - killed < 30:
+        time.sleep(0.05)
+    survivors = [p for p in family if _alive(p)]
+    assert not survivors, f"processes that outlived their driver: {survivors}"
+    assert time.monotonic() - killed < 10.0, f"the pool took {time.monotonic() - killed:.1f} s to end"
