@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from controllers.files import atomic_write
+
 MU_EVERY = 5  # steps between friction snapshots (0.25 s at 0.05 s: weather changes over seconds)
 
 
@@ -47,9 +49,8 @@ class RenderLog:
 
 
 def save(path: Path, log: RenderLog, route) -> None:
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **log.arrays(route))
-    tmp.replace(path)
+    arrays = log.arrays(route)
+    atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays))
 
 
 def side_file(run_dir: Path, episode: int) -> Path:

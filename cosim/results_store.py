@@ -20,6 +20,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from controllers.files import atomic_write
 from cosim.errors import CosimError
 
 PARQUET = "episodes.parquet"
@@ -109,9 +110,7 @@ def write_parquet(rows: list[dict[str, Any]], path: Path, meta: dict[str, str]) 
     types = _types()
     table = pa.table({n: _column([r.get(n) for r in rows], types.get(n)) for n in names})
     table = table.replace_schema_metadata({f"cosim.{k}": v for k, v in meta.items()})
-    tmp = path.with_name(f".{path.name}.tmp")
-    pq.write_table(table, tmp, compression="zstd")
-    tmp.replace(path)
+    atomic_write(path, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
 
 
 def read_table(out: Path):

@@ -15,13 +15,14 @@ Conventions (the project's, as in `cosim ablate` and `metrics.json`):
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from controllers.files import atomic_write
+from cosim import jsonio
 from cosim.stats import NONE, Estimate, bootstrap_mean, paired_difference, wilson
 
 RATES = ("diverged", "solver_fallback", "error", "failed", "v2x_rejected")
@@ -179,7 +180,7 @@ def report_markdown(rep: dict[str, Any], title: str, meta: dict[str, str]) -> st
 
 def write_report(f: Frame, out: Path, title: str, reference: str, meta: dict[str, str]) -> dict[str, Any]:
     rep = build_report(f, reference)
-    (out / "report.json").write_text(json.dumps({"study": title, **meta, **rep}, indent=2, sort_keys=True) + "\n")
+    atomic_write(out / "report.json", jsonio.dumps({"study": title, **meta, **rep}, indent=2, sort_keys=True) + "\n")
     (out / "report.md").write_text(report_markdown(rep, title, meta))
     return rep
 

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from controllers.files import atomic_write
 from controllers.sac.checkpoints import actor_arrays, provenance_path, weights_path, write_json
 from controllers.sac.train import TrainConfig, _config_dict, _Progress, package_versions, save_checkpoint
 from controllers.sac.world_features import LAYOUT
@@ -29,10 +30,8 @@ WORLD_WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "controllers" / "sac" 
 
 def save_world_actor(model: Any, path: Path) -> None:
     """The actor's mean path plus the observation layout it reads (see checkpoints.actor_arrays)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **actor_arrays(model), layout=np.array(LAYOUT))
-    tmp.replace(path)
+    arrays = actor_arrays(model)
+    atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays, layout=np.array(LAYOUT)))
 
 
 def evaluate_in_world(actor_act, env_config: dict[str, Any]) -> list[dict[str, Any]]:

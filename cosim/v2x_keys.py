@@ -22,6 +22,7 @@ from pathlib import Path
 
 from nacl.signing import SigningKey
 
+from controllers.files import atomic_write
 from cosim.errors import CosimError
 from cosim.v2x_config import V2XConfig
 from cosim.v2x_sources import declared_sources
@@ -64,12 +65,11 @@ class Keyring:
     def save(self, path: Path) -> None:
         """Write the key file, readable and writable by its owner only (created so, never widened)."""
         doc = {"format": KEY_FILE_FORMAT, "sources": {n: k.hex() for n, k in sorted(self.secrets.items())}}
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-        with os.fdopen(fd, "w") as fh:
-            fh.write(json.dumps(doc, indent=1) + "\n")
-        tmp.replace(path)
+        def write(tmp: Path) -> None:
+            with os.fdopen(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600), "w") as fh:
+                fh.write(json.dumps(doc, indent=1) + "\n")
+
+        atomic_write(path, write)
 
     def signers(self, config: V2XConfig) -> dict[str, Signer]:
         """The world side: one signer per declared source, trusted or not."""
