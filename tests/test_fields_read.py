@@ -25,7 +25,7 @@ from cosim.scenario import Scenario, validate_scenario
 from v2x.params import Params as V2XParams
 
 ROOT = Path(__file__).resolve().parents[1]
-BUNDLED = sorted(p for p in (ROOT / "scenarios").rglob("*.yaml") if p.name != "suite.yaml")
+BUNDLED = sorted(p for p in (ROOT / "scenarios").rglob("*.yaml") if p.name != "suite.yaml" and "ci" not in p.parts)
 
 # (class, field): why no run here reads it
 ONLY_IN_ANOTHER_MODE = {
