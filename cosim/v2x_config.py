@@ -38,6 +38,8 @@ class RsuSpec(Params):
     mu_noise_sigma: float = Field(0.05, ge=0, le=1)
     warn_below_mu: float | None = Field(None, gt=0)
     validity_duration_s: float = Field(600.0, gt=0, description="DENM validity (ETSI's default: 600 s)")
+    reports_mu: float | None = Field(None, ge=0, le=2, description="an insider: a unit with a valid key that "
+                                     "reports this friction instead of what it measures (None: honest)")
 
 
 class SpooferSpec(Params):

@@ -168,4 +168,7 @@ class EgoV2X:
         return EgoV2XStatus(friction, weather, trace, None if heard is None else max(t_s - heard, 0.0))
 
     def summary(self) -> dict[str, Any]:
-        return {"receiver": dict(sorted(self.verifier.counts.items()))}
+        mb = self.world.misbehaviour
+        return {"receiver": dict(sorted(self.verifier.counts.items())),
+                "misbehaviour": {"distrusted": sorted(mb.distrusted), "judged": mb.judged,
+                                 "disagreements": mb.disagreements, "unused": self.world.distrusted_messages}}

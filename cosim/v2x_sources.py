@@ -113,8 +113,15 @@ def rsu_config(spec: RsuSpec, route) -> RoadsideUnitConfig:
 
 
 def _rsus(config: V2XConfig, ctx: SourceContext) -> list[Source]:
-    units = [RoadsideUnit(rsu_config(spec, ctx.route), ctx.seed) for spec in config.rsus]
-    return [lambda t, sample, unit=unit: unit.due(t, ctx.lane_frictions) for unit in units]
+    sources = []
+    for spec in config.rsus:
+        unit = RoadsideUnit(rsu_config(spec, ctx.route), ctx.seed)
+        # an insider measures nothing: it claims `reports_mu` on every lane it watches
+        seen = ctx.lane_frictions
+        if spec.reports_mu is not None:
+            seen = {w.lane_id: spec.reports_mu for w in unit.config.watched}
+        sources.append(lambda t, sample, unit=unit, seen=seen: unit.due(t, seen))
+    return sources
 
 
 def _vehicles(config: V2XConfig, ctx: SourceContext) -> list[Source]:

@@ -31,6 +31,8 @@ BUNDLED = sorted(p for p in (ROOT / "scenarios").rglob("*.yaml") if p.name != "s
 ONLY_IN_ANOTHER_MODE = {
     ("SumoRoadConfig", "gui"): "read by the bridge's launch only when sumo-gui is asked for (needs a display)",
     ("LinkLossSignal", "memory_s"): "read once the link is lost after a hazard (the blackout tests, 40 s in)",
+    ("MisbehaviourConfig", "tolerance"): "read once a report has peers enough to be judged (test_misbehaviour.py)",
+    ("MisbehaviourConfig", "strikes"): "read once a report has peers enough to be judged (test_misbehaviour.py)",
 }
 DISCRIMINATORS = {"kind"}  # a union's tag: pydantic reads it to pick the class, the engine never needs to
 

@@ -41,6 +41,7 @@ from v2x.messages import (
     confidence_from_sigma,
     sigma_from_confidence,
 )
+from v2x.misbehaviour import MisbehaviourConfig, MisbehaviourDetector
 from v2x.params import Params
 from v2x.security import VerifiedMessage
 
@@ -58,6 +59,7 @@ class WorldModelConfig(Params):
     max_observers_per_bin: int = Field(32, ge=1, description="observations kept per bin (oldest evicted)")
     max_event_bins: int = Field(500, ge=1, description="bins one warning may cover (caps event_length_m)")
     prune_every: int = Field(256, ge=1, description="ingests between sweeps of expired observations")
+    misbehaviour: MisbehaviourConfig = MisbehaviourConfig()
 
 
 @dataclass(frozen=True)
@@ -134,6 +136,9 @@ class WorldModel:
         self._ingested = 0
         self.unmapped = 0
         """Messages whose position did not map onto the route."""
+        self.misbehaviour = MisbehaviourDetector(self.config.misbehaviour)
+        self.distrusted_messages = 0
+        """Accepted messages of a sender found misbehaving, not used."""
 
     @property
     def last_seen(self) -> dict[str, float]:
@@ -154,6 +159,9 @@ class WorldModel:
         if self._ingested % self.config.prune_every == 0:
             self.prune(now_s)
         payload = message.payload
+        if message.sender in self.misbehaviour.distrusted:
+            self.distrusted_messages += 1
+            return False
         if isinstance(payload, WeatherBroadcast):
             self._weather[message.sender] = payload
             return True
@@ -164,6 +172,8 @@ class WorldModel:
                 return False
             obs = _Obs(payload.mu, payload.mu_sigma, payload.generation_time_s,
                        payload.generation_time_s + self.config.friction_report_max_age_s, message.sender)
+            if not self._judge(range(self._bin(s_m), self._bin(s_m) + 1), obs, now_s):
+                return False
             self._put(self._bin(s_m), (message.sender, payload.station_id), obs)
             return True
         if isinstance(payload, RoadConditionWarning):
@@ -177,9 +187,27 @@ class WorldModel:
             last = self._bin(s0 + payload.event_length_m)
             if payload.event_length_m > 0.0 and (s0 + payload.event_length_m) % self.config.bin_size_m == 0.0:
                 last -= 1  # an event ending exactly on a bin edge does not cover the next bin
-            for b in range(first, min(max(last, first), first + self.config.max_event_bins - 1) + 1):
+            covered = range(first, min(max(last, first), first + self.config.max_event_bins - 1) + 1)
+            if not self._judge(covered, obs, now_s):
+                return False
+            for b in covered:
                 self._put(b, (message.sender, payload.station_id), obs)
             return True
+        return False
+
+    def _judge(self, bins: range, obs: _Obs, now_s: float) -> bool:
+        """Check the report against the other senders in the bins it covers; False once its sender is distrusted."""
+        if self.config.misbehaviour.enabled:
+            peers = [[(o.sender, o.mu, o.sigma, o.time_s) for o in self._bins[b].values() if o.expires_s >= now_s]
+                     for b in bins if b in self._bins]
+            self.misbehaviour.judge(obs.sender, obs.mu, obs.sigma, obs.time_s, peers, self.config.sigma_floor)
+        if obs.sender not in self.misbehaviour.distrusted:
+            return True
+        for cell in self._bins.values():  # what it said before it was caught goes too
+            for key in [k for k, o in cell.items() if o.sender == obs.sender]:
+                del cell[key]
+        self._weather.pop(obs.sender, None)
+        self.distrusted_messages += 1
         return False
 
     def _s_of(self, x_m: float, y_m: float) -> float | None:
