@@ -65,6 +65,8 @@ def run_cell(cell: Cell, keep_traces: bool = False) -> dict[str, Any]:
         # every solver failure a controller fell back from (never silent): the MPC's OSQP, the filter's QP
         entry["solver_fallbacks"] = sum(res.counters.get(k, 0) for k in SOLVER_FALLBACKS)
         entries.append(entry)
+        if res.recorded is not None:
+            res.recorded.discard()  # a cell keeps metrics (and the first trace's columns in memory), no chunks
         first = first or res
     doc: dict[str, Any] = {
         "label": cell.label,

@@ -86,6 +86,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from cosim.video import render_run, write_side_files
 
     write_side_files(out, results)
+    for res in results:  # a long trace's chunks are in the run folder's trace.csv now
+        if res.recorded is not None:
+            res.recorded.discard()
     if interrupted:
         print(f"cosim: {interrupted}; partial run kept in {out}", file=sys.stderr)
         return 130

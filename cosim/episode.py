@@ -24,9 +24,9 @@ from controllers.schedulers.base import SchedulerInputs
 from controllers.schedulers.variants import build_scheduler
 from controllers.vehicle import discrete_model
 from cosim.errors import CosimError
-from cosim.metrics import episode_metrics
 from cosim.plant import Plant
 from cosim.scenario import EpisodeSpec, Scenario, episode_rng
+from cosim.trace import Trace, TraceRecorder
 from cosim.world import WorldFactory, embedded_world
 
 STATE_COLUMNS = ("e_y", "e_psi", "v_y", "r")
@@ -46,27 +46,8 @@ class EpisodeResult:
     loop_s: float = 0.0  # wall time of the step loop (not part of any output: benchmarks only)
     summary: dict[str, Any] | None = None  # e.g. V2X message counts and rejections by reason
     counters: dict[str, int] = field(default_factory=dict)  # every fallback / solver failure of the episode
+    recorded: Trace | None = None  # the whole trace (`trace` is all of it, or every `recorded.stride`-th row)
     render: tuple[Any, Any] | None = None  # (RenderLog, route geometry) of a SUMO road, for videos (cosim.render)
-
-
-class TraceRecorder:
-    """Column-wise trace; info keys may appear at any step (missing entries are NaN)."""
-
-    def __init__(self, steps: int) -> None:
-        self.steps = steps
-        self.columns: dict[str, np.ndarray] = {}
-        self.rows = 0
-
-    def record(self, k: int, values: dict[str, float]) -> None:
-        for key, value in values.items():
-            col = self.columns.get(key)
-            if col is None:
-                col = self.columns[key] = np.full(self.steps + 1, np.nan)
-            col[k] = value
-        self.rows = max(self.rows, k + 1)
-
-    def result(self) -> dict[str, np.ndarray]:
-        return {key: col[: self.rows] for key, col in self.columns.items()}
 
 
 def column_clash(*parts: dict[str, Any]) -> CosimError:
@@ -157,13 +138,12 @@ def _result(spec, scenario, rec, x, done, error, road, summary, controller, sche
     log = getattr(road, "render_log", None)
     render = (log, road.route_geometry()) if log is not None and route_xy is not None else None
     rec.record(done, {"t": done * scenario.dt_s, **dict(zip(STATE_COLUMNS, x, strict=True))})
-    trace = rec.result()
+    recorded = rec.result()
+    trace = recorded.columns
     if summary is not None:  # what the world side sent, as the trace has it (the same in split mode)
-        sent = {c: int(np.nansum(trace[c])) for c in ("v2x_sent", "v2x_lost", "v2x_dropped") if c in trace}
+        sent = {c: int(recorded.nansum(c)) for c in ("v2x_sent", "v2x_lost", "v2x_dropped") if c in trace}
         summary = {"v2x": {**summary, "sent": sent}}
-    e_y = trace["e_y"][1:]
-    delta = trace["delta"][:-1] if "delta" in trace else np.zeros(0)
-    metrics = episode_metrics(e_y, delta) if len(e_y) else {}
+    metrics = recorded.metrics()
     counters = {**controller.counters, **scheduler.counters}
-    return EpisodeResult(spec, trace, metrics, error, route_xy, t_loop if error is None else 0.0, summary, counters,
-                         render)
+    return EpisodeResult(spec, trace, metrics, error, route_xy, t_loop if error is None else 0.0, summary,
+                         counters=counters, render=render, recorded=recorded)

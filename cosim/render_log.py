@@ -15,6 +15,7 @@ import numpy as np
 from controllers.files import atomic_write
 
 MU_EVERY = 5  # steps between friction snapshots (0.25 s at 0.05 s: weather changes over seconds)
+MAX_STEPS = 72_000  # an hour of simulated time at 0.05 s: the video of a longer run shows its first hour
 
 
 class RenderLog:
@@ -26,6 +27,8 @@ class RenderLog:
         self._s_mid: np.ndarray | None = None
 
     def record(self, k: int, sample, bridge) -> None:
+        if k >= MAX_STEPS:  # bounded memory: a run of any length keeps at most this much
+            return
         self.traffic.append(sample.traffic)
         if k % MU_EVERY == 0:
             if self._s_mid is None:

@@ -8,10 +8,11 @@ renamed, and numbers are printed with repr precision: same scenario, same bytes.
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import numpy as np
 import yaml
@@ -100,22 +101,43 @@ def summarize(entries: list[dict[str, Any]]) -> dict[str, Any]:
     return summary
 
 
-def trace_csv(results: list[EpisodeResult]) -> str:
-    """All episodes in one table with an `episode` column; repr floats, empty for NaN."""
+def _trace_columns(res: EpisodeResult) -> list[str]:
+    """The episode's columns in order of first appearance (a spilled trace's, chunk by chunk)."""
+    if res.recorded is None or not res.recorded.chunks:
+        return list(res.trace)
+    names: list[str] = []
+    for path in res.recorded.chunks:
+        with np.load(path) as data:
+            names += [c for c in data.files if c not in names]
+    return names
+
+
+def write_trace_csv(results: list[EpisodeResult], fh: TextIO) -> None:
+    """All episodes in one table with an `episode` column; repr floats, empty for NaN; streamed chunk by chunk."""
     columns: list[str] = []
     for res in results:
-        columns += [c for c in res.trace if c not in columns]
-    lines = [",".join(["episode", "k", *columns])]
+        columns += [c for c in _trace_columns(res) if c not in columns]
+    fh.write(",".join(["episode", "k", *columns]) + "\n")
     for res in results:
-        n = len(next(iter(res.trace.values())))
-        cols = [res.trace.get(c) for c in columns]
-        for k in range(n):
-            cells = [str(res.spec.index), str(k)]
-            for col in cols:
-                v = np.nan if col is None else col[k]
-                cells.append("" if np.isnan(v) else repr(float(v)))
-            lines.append(",".join(cells))
-    return "\n".join(lines) + "\n"
+        chunks = res.recorded.iter_chunks() if res.recorded is not None else iter([res.trace])
+        k0 = 0
+        for chunk in chunks:
+            n = len(next(iter(chunk.values())))
+            cols = [chunk.get(c) for c in columns]
+            for i in range(n):
+                cells = [str(res.spec.index), str(k0 + i)]
+                for col in cols:
+                    v = np.nan if col is None else col[i]
+                    cells.append("" if np.isnan(v) else repr(float(v)))
+                fh.write(",".join(cells) + "\n")
+            k0 += n
+
+
+def trace_csv(results: list[EpisodeResult]) -> str:
+    """`write_trace_csv` into a string (short runs, tests)."""
+    buf = io.StringIO()
+    write_trace_csv(results, buf)
+    return buf.getvalue()
 
 
 def write_run(scenario: Scenario, results: list[EpisodeResult], out_dir: Path, plots: bool = True) -> dict[str, Any]:
@@ -128,7 +150,11 @@ def write_run(scenario: Scenario, results: list[EpisodeResult], out_dir: Path, p
            "summary": summarize(entries)}
     atomic_write(out_dir / "metrics.json", jsonio.dumps(doc, indent=2) + "\n")
     if scenario.outputs.trace:
-        atomic_write(out_dir / "trace.csv", trace_csv(results))
+        def stream(tmp: Path) -> None:
+            with open(tmp, "w") as fh:
+                write_trace_csv(results, fh)
+
+        atomic_write(out_dir / "trace.csv", stream)
         written.append("trace.csv")
     if scenario.outputs.plot and plots:
         from cosim.plots import plot_episodes
