@@ -9,7 +9,6 @@ Run: `python benchmarks/bench_memory.py [--steps 10000,100000,1000000]`.
 from __future__ import annotations
 
 import argparse
-import resource
 import subprocess
 import sys
 import tempfile
@@ -40,7 +39,6 @@ def main() -> None:
     for n in (int(s) for s in args.steps.split(",")):
         rss, wall, size = peak_rss_mb(n)
         print(f"| {n:,} | {rss:.0f} | {wall:.0f} | {size / 2**20:.0f} |", flush=True)
-    _ = resource  # the children's own getrusage is what is printed
 
 
 if __name__ == "__main__":

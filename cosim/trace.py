@@ -119,7 +119,7 @@ class TraceRecorder:
         offset = (-self._base) % self.stride  # keep the rows whose index is a multiple of the stride
         for key, col in block.items():
             self._kept.setdefault(key, [np.full(len(range(0, self._base, self.stride)), np.nan)])
-            self._kept[key].append(col[offset::self.stride])
+            self._kept[key].append(col[offset::self.stride].copy())  # a copy: the chunk itself is let go
         for key in self._kept:
             if key not in block:
                 self._kept[key].append(np.full(len(range(offset, n, self.stride)), np.nan))
