@@ -1,10 +1,11 @@
 """Dense QP solvers behind one small interface, for the safety filter's per-step QP.
 
-    min_w 1/2 w'H w + f'w   s.t.   lb <= w <= ub,   lo <= A w <= up
+    min_w 1/2 w'H w + f'w   s.t.   lower <= [w; A w] <= upper   (the box of w first, then the rows)
 
 Each backend is set up once with the problem's sparsity (dense here: 16 variables,
 ~70 rows) and then updated in place with H, f, lo, up and warm-started from its
-previous solution or active set. `solve` returns (w, ok); `ok` is False for every
+previous solution or active set (the bounds come stacked, DAQP's own layout, so the
+default solver takes them as they are). `solve` returns (w, ok); `ok` is False for every
 status other than solved, so the caller can count the failure and use its backup.
 The choice among them is made by measurement (benchmarks/bench_filter.py).
 """
@@ -22,12 +23,11 @@ BIG = 1e20  # stands for an infinite bound in solvers that take finite arrays
 class Backend:
     name = "base"
 
-    def setup(self, h: np.ndarray, f: np.ndarray, a: np.ndarray, lo: np.ndarray, up: np.ndarray,
-              lb: np.ndarray, ub: np.ndarray) -> None:
+    def setup(self, h: np.ndarray, f: np.ndarray, a: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
         raise NotImplementedError
 
-    def solve(self, h: np.ndarray | None, f: np.ndarray, lo: np.ndarray, up: np.ndarray,
-              lb: np.ndarray, ub: np.ndarray) -> tuple[np.ndarray, bool]:
+    def solve(self, h: np.ndarray | None, f: np.ndarray, lower: np.ndarray, upper: np.ndarray
+              ) -> tuple[np.ndarray, bool]:
         """Solve with new data (h None: unchanged Hessian); warm-started from the previous solve."""
         raise NotImplementedError
 
@@ -37,23 +37,20 @@ class DaqpBackend(Backend):
 
     name = "daqp"
 
-    def setup(self, h, f, a, lo, up, lb, ub):
+    def setup(self, h, f, a, lower, upper):
         import daqp
 
-        self._n = len(f)
         self._model = daqp.Model()
-        self._model.setup(np.ascontiguousarray(h), f, np.ascontiguousarray(a),
-                          np.concatenate([ub, up]), np.concatenate([lb, lo]),
-                          np.zeros(len(f) + len(lo), dtype=np.int32))
+        self._model.setup(np.ascontiguousarray(h), f, np.ascontiguousarray(a), upper, lower,
+                          np.zeros(len(lower), dtype=np.int32))
 
-    def solve(self, h, f, lo, up, lb, ub):
-        bu, bl = np.concatenate([ub, up]), np.concatenate([lb, lo])
+    def solve(self, h, f, lower, upper):
         if h is None:
-            self._model.update(f=f, bupper=bu, blower=bl)
+            self._model.update(f=f, bupper=upper, blower=lower)
         else:
-            self._model.update(H=np.ascontiguousarray(h), f=f, bupper=bu, blower=bl)
+            self._model.update(H=np.ascontiguousarray(h), f=f, bupper=upper, blower=lower)
         x, _, exitflag, _ = self._model.solve()
-        return np.asarray(x), exitflag == 1
+        return x, exitflag == 1
 
 
 class OsqpBackend(Backend):
@@ -61,7 +58,7 @@ class OsqpBackend(Backend):
 
     name = "osqp"
 
-    def setup(self, h, f, a, lo, up, lb, ub):
+    def setup(self, h, f, a, lower, upper):
         import osqp
         from scipy import sparse
 
@@ -74,13 +71,13 @@ class OsqpBackend(Backend):
         self._solver = osqp.OSQP()
         with contextlib.redirect_stdout(io.StringIO()):
             self._solver.setup(P=upper_triangle(h), q=f, A=sparse.csc_matrix(a_full),
-                               l=np.concatenate([lb, lo]), u=np.concatenate([ub, up]), verbose=False,
+                               l=lower, u=upper, verbose=False,
                                **OsqpSettings(eps_abs=1e-6, eps_rel=1e-6, max_iter=4000).as_kwargs())
 
-    def solve(self, h, f, lo, up, lb, ub):
+    def solve(self, h, f, lower, upper):
         if h is not None:
             self._solver.update(Px=self._upper(h).data)
-        self._solver.update(q=f, l=np.concatenate([lb, lo]), u=np.concatenate([ub, up]))
+        self._solver.update(q=f, l=lower, u=upper)
         with contextlib.redirect_stdout(io.StringIO()):
             res = self._solver.solve(raise_error=False)
         return np.asarray(res.x), res.info.status_val == 1
@@ -91,9 +88,11 @@ class ProxsuiteBackend(Backend):
 
     name = "proxsuite"
 
-    def setup(self, h, f, a, lo, up, lb, ub):
+    def setup(self, h, f, a, lower, upper):
         import proxsuite
 
+        nv = len(f)
+        lb, lo, ub, up = lower[:nv], lower[nv:], upper[:nv], upper[nv:]
         self._px = proxsuite.proxqp
         self._qp = proxsuite.proxqp.dense.QP(len(f), 0, len(lo), True)
         s = self._qp.settings
@@ -105,7 +104,9 @@ class ProxsuiteBackend(Backend):
         self._qp.init(*self._keep)
         self._fresh = True  # proxsuite 0.8 segfaults on update() before the first solve(): solve the setup data
 
-    def solve(self, h, f, lo, up, lb, ub):
+    def solve(self, h, f, lower, upper):
+        nv = len(f)
+        lb, lo, ub, up = lower[:nv], lower[nv:], upper[:nv], upper[nv:]
         if self._fresh:
             self._qp.solve()
             self._fresh = False
@@ -125,16 +126,20 @@ class PiqpBackend(Backend):
 
     name = "piqp"
 
-    def setup(self, h, f, a, lo, up, lb, ub):
+    def setup(self, h, f, a, lower, upper):
         import piqp
 
+        nv = len(f)
+        lb, lo, ub, up = lower[:nv], lower[nv:], upper[:nv], upper[nv:]
         self._piqp = piqp
         self._solver = piqp.DenseSolver()
         self._solver.settings.eps_abs = 1e-8
         self._solver.settings.eps_rel = 1e-9
         self._solver.setup(np.asfortranarray(h), f, None, None, np.asfortranarray(a), lo, up, lb, ub)
 
-    def solve(self, h, f, lo, up, lb, ub):
+    def solve(self, h, f, lower, upper):
+        nv = len(f)
+        lb, lo, ub, up = lower[:nv], lower[nv:], upper[:nv], upper[nv:]
         if h is None:
             self._solver.update(c=f, h_l=lo, h_u=up, x_l=lb, x_u=ub)
         else:

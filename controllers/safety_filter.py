@@ -21,6 +21,7 @@ rate bound tighten at low reported friction (`LowFrictionTightening`).
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal
 
 import numpy as np
@@ -163,44 +164,47 @@ class SafetyFilter:
 
         lambda >= lam_pass: delta_SAC itself is tried first (delta_0 fixed, MPC cost for the rest);
         if that plan needs no slack it is applied exactly, else the QP with mu_w(lam_pass) projects it.
+        Both solves use mu_w(lam_pass) (with delta_0 fixed the SAC term is a constant), so the
+        solver keeps one Hessian and its warm start across them.
         """
         qp = self._last_qp = self.select(obs)
-        z = self._stack(obs).copy()
+        z = self._stack(obs)
         lam = float(obs.lam)
         passing = lam >= self.config.lam_pass
         alpha = 1.0 if passing else lam / (1.0 + lam)
-        lo, up = qp.row_bounds(z)
+        qp.prepare(z)
         flags = {"constrained": False, "solver_failed": False, "backup_used": False}
-        if self.config.fast_path:
-            u = qp.unconstrained(z, alpha, delta_sac)
-            if qp.satisfied(u, lo, up):
+        if self.config.fast_path and qp.first_input_admissible(alpha, delta_sac, z[-2]):
+            u = qp.unconstrained(alpha, delta_sac)
+            if qp.satisfied():
                 return u, 0.0, flags
         flags["constrained"] = True
         b = qp.bounds
+        mu_w = qp.mu_w_of(min(lam, self.config.lam_pass))
         if passing and abs(delta_sac) <= b.delta_max_rad and abs(delta_sac - z[-2]) <= b.rate_max_rad:
-            lb, ub = qp.lb.copy(), qp.ub.copy()
-            lb[0] = ub[0] = delta_sac
-            w, ok = self._qp_solve(qp, z, 0.0, delta_sac, lo, up, lb, ub)
+            qp.fix_first(delta_sac)
+            try:
+                w, ok = self._qp_solve(qp, mu_w, delta_sac)
+            finally:
+                qp.fix_first(None)
             if ok and w[-1] <= SLACK_ACTIVE_TOL:
                 return w[:-1], max(float(w[-1]), 0.0), flags
-        w, ok = self._qp_solve(qp, z, qp.mu_w_of(min(lam, self.config.lam_pass)), delta_sac, lo, up,
-                               qp.lb, qp.ub)
+        w, ok = self._qp_solve(qp, mu_w, delta_sac)
         if ok:
             return w[:-1], max(float(w[-1]), 0.0), flags
         flags["solver_failed"] = flags["backup_used"] = True
         return self._backup(obs), float("nan"), flags
 
-    def _qp_solve(self, qp: FilterQp, z, mu_w, delta_sac, lo, up, lb, ub) -> tuple[np.ndarray, bool]:
-        h, f = qp.cost(z, mu_w, delta_sac)
+    def _qp_solve(self, qp: FilterQp, mu_w: float, delta_sac: float) -> tuple[np.ndarray, bool]:
+        """One solve of the prepared QP (bounds as `qp.lower`, `qp.upper` hold them now)."""
+        h = qp.objective(mu_w, delta_sac)
         if qp.backend is None:
             qp.backend = BACKENDS[self.config.solver]()
-            qp.backend.setup(h, f, qp.a, lo, up, lb, ub)
-            qp.mu_w = mu_w
-        h_new = None if qp.mu_w == mu_w else h
+            qp.backend.setup(h, qp.f, qp.a, qp.lower, qp.upper)
         qp.mu_w = mu_w
         self._counts["qp_solves"] += 1
-        w, ok = qp.backend.solve(h_new, f, lo, up, lb, ub)
-        return w, bool(ok and np.all(np.isfinite(w)))
+        w, ok = qp.backend.solve(h, qp.f, qp.lower, qp.upper)
+        return w, bool(ok and np.isfinite(w).all())
 
     def _backup(self, obs: Observation) -> np.ndarray:
         """The previous plan shifted by one step, its last input held (or delta_prev held at the start)."""
@@ -220,14 +224,15 @@ class SafetyFilter:
         # exact bounds on the output whatever the solver returned (it is within its tolerance)
         lo = max(-b.delta_max_rad, obs.delta_prev_rad - b.rate_max_rad)
         hi = min(b.delta_max_rad, obs.delta_prev_rad + b.rate_max_rad)
-        delta = float(min(max(u[0], lo), hi)) if lo <= hi else float(np.clip(obs.delta_prev_rad, -b.delta_max_rad,
+        delta = min(max(float(u[0]), lo), hi) if lo <= hi else float(np.clip(obs.delta_prev_rad, -b.delta_max_rad,
                                                                               b.delta_max_rad))
         while abs(delta - obs.delta_prev_rad) > b.rate_max_rad:  # the bound also in floating point: step by ulps
             delta = float(np.nextafter(delta, obs.delta_prev_rad))
         u = u.copy()
         u[0] = delta
         self._plan = u
-        slack_active = bool(slack > SLACK_ACTIVE_TOL) if np.isfinite(slack) else False
+        finite = math.isfinite(slack)
+        slack_active = finite and slack > SLACK_ACTIVE_TOL
         intervention = delta - delta_sac
         counts = self._counts
         counts["steps"] += 1
@@ -237,6 +242,6 @@ class SafetyFilter:
         counts["solver_failed"] += flags["solver_failed"]
         counts["backup_used"] += flags["backup_used"]
         return delta, {"delta_sac": delta_sac, "intervention": intervention,
-                       "slack": slack if np.isfinite(slack) else 0.0, "slack_active": slack_active,
+                       "slack": slack if finite else 0.0, "slack_active": slack_active,
                        "constrained": flags["constrained"], "solver_failed": flags["solver_failed"],
                        "backup_used": flags["backup_used"], "e_max_m": b.e_max_m, "rate_max_rad": b.rate_max_rad}

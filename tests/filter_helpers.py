@@ -58,14 +58,23 @@ def sac_command(mode: str, x: np.ndarray, plan: np.ndarray | None, rng: np.rando
 
 
 def run_nominal(f: SafetyFilter, x0, delta_prev, steps, mode, lam, rng):
-    """Closed loop on the nominal model; returns (max slack, worst |delta|, worst |d delta|, max |e_y|, counters)."""
+    """Closed loop on the nominal model; returns (max slack, worst |delta|, worst |d delta|, max |e_y|, counters).
+
+    The random commands of a trajectory are drawn at once: the same numbers, in the same order, as one
+    draw per step (Generator.uniform), and the generator ends in the same state.
+    """
     x, d = np.array(x0, dtype=float), float(delta_prev)
     f.reset()
-    worst = np.zeros(4)
-    for _ in range(steps):
-        ds = sac_command(mode, x, f._plan, rng)
-        d_new, info = f.filter(obs(x, d, lam), ds)
-        worst = np.maximum(worst, [info["slack"], abs(d_new), abs(d_new - d), abs(x[0])])
+    drawn = rng.uniform(-DELTA_MAX_RAD, DELTA_MAX_RAD, size=steps).tolist() if mode == "random" else None
+    slack = big_d = big_dd = big_ey = 0.0
+    step = MODEL.step
+    for k in range(steps):
+        ds = drawn[k] if drawn is not None else sac_command(mode, x, f._plan, rng)
+        big_ey = max(big_ey, abs(float(x[0])))
+        d_new, info = f.filter(Observation(x=x, delta_prev_rad=d, kappa_preview=STRAIGHT, lam=lam), ds)
+        slack = max(slack, info["slack"])
+        big_d = max(big_d, abs(d_new))
+        big_dd = max(big_dd, abs(d_new - d))
         d = d_new
-        x = MODEL.step(x, d)
-    return worst, f.counters
+        x = step(x, d)
+    return np.array([slack, big_d, big_dd, big_ey]), f.counters
