@@ -33,9 +33,16 @@ class Backend:
 
 
 class DaqpBackend(Backend):
-    """DAQP (dual active set, made for MPC); its workspace keeps the last active set as the warm start."""
+    """DAQP (dual active set, made for MPC); its workspace keeps the last active set as the warm start.
+
+    Its primal tolerance is tightened from the default 1e-6 to `PRIMAL_TOL`: the filter's projected
+    plans lie on the boundary of the feasible set, and a plan that breaks an |e_y| or terminal row by
+    up to 1e-6 ("solved" by the default) puts the next state outside the set by as much, which the
+    next step's slack then shows (measured: one such step in 1.33 M at lambda = 12).
+    """
 
     name = "daqp"
+    PRIMAL_TOL = 1e-10
 
     def setup(self, h, f, a, lower, upper):
         import daqp
@@ -43,6 +50,7 @@ class DaqpBackend(Backend):
         self._model = daqp.Model()
         self._model.setup(np.ascontiguousarray(h), f, np.ascontiguousarray(a), upper, lower,
                           np.zeros(len(lower), dtype=np.int32))
+        self._model.settings = {**self._model.settings, "primal_tol": self.PRIMAL_TOL}
 
     def solve(self, h, f, lower, upper):
         if h is None:

@@ -12,7 +12,7 @@ from controllers.hybrid import blend
 from controllers.mpc import MpcController
 from controllers.safety_filter import SLACK_ACTIVE_TOL, FilterConfig
 from controllers.vehicle import DELTA_MAX_RAD, DELTA_RATE_MAX_RAD
-from tests.filter_helpers import MODEL, PARAMS, feasible_states, make_filter, obs, run_nominal
+from tests.filter_helpers import MODEL, PARAMS, feasible_states, make_filter, obs, run_nominal, sac_command
 
 RATE = DELTA_RATE_MAX_RAD
 
@@ -190,3 +190,44 @@ def test_recursive_feasibility_on_the_nominal_model(mode, lam):
     assert worst[3] <= 0.85 + 1e-6  # |e_y| <= e_max held along every trajectory
     assert totals["constrained"] > 0.3 * len(states) * STEPS  # the filter really had to act
 
+
+
+# (x0, delta_prev) of the slow test's states where the slack came on at lambda = inf before the slack's
+# quadratic weight was tied to its linear one: DAQP returned "solved" plans that broke an e_y row by up
+# to 2e-5 m (slack 3e-6 .. 3e-5 after), so the state left the feasible set (wrong-way: seed 12,
+# states 1048, 1262, 1503, 1583, 3232; adversarial: seed 13, states 2479, 3230)
+_BROKE_ROWS = [
+    ("wrong_way", [0.03032042082138231, -0.022083978870469367, 0.3722981418383504, 0.3599985121459963],
+     -0.06645577664895513),
+    ("wrong_way", [-0.35036818141963383, -0.10890939059567084, 1.4795542760951848, 0.11048336830484118],
+     0.06821197334082624),
+    ("wrong_way", [0.03462790551659789, -0.027008583041682244, 1.065519068797622, 0.7465314479874867],
+     0.056775434992974994),
+    ("wrong_way", [0.30875127346986464, -0.10274689320697233, 0.5325903752804111, 0.8491198185383428],
+     -0.2478187722139177),
+    ("wrong_way", [0.10338191182877554, -0.029936233571837334, -0.8238636026874346, 0.5650744207109883],
+     0.27883268280850393),
+    ("adversarial", [-0.23836587214359517, 0.11226646172517346, 1.1873908355036131, 0.9359249531399865],
+     0.01697025951025688),
+    ("adversarial", [-0.2619667082743693, 0.126880171126245, 0.6488035631522071, 0.9059265918514723],
+     0.1884533294819759),
+]
+
+
+@pytest.mark.parametrize("mode,x0,dp", _BROKE_ROWS)
+def test_projected_plans_meet_their_rows_at_full_authority(mode, x0, dp):
+    """At lambda = inf (mu_w ~ 9e5, slack weight ~ 9e8) every plan meets its rows to 1e-9; no slack, 40 steps."""
+    f = make_filter()
+    x, d = np.array(x0), dp
+    worst = 0.0
+    for _ in range(40):
+        ds = sac_command(mode, x, f._plan, None)
+        o = obs(x, d, lam=math.inf)
+        d_new, info = f.filter(o, ds)
+        assert not info["slack_active"]
+        qp = f._last_qp
+        lo, up = qp.row_bounds(f._stack(o))
+        g = qp.a[:, :-1] @ f._plan
+        worst = max(worst, float(np.max(g - up)), float(np.max(lo - g)))
+        d, x = d_new, MODEL.step(x, d_new)
+    assert worst <= 1e-9
