@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+
 import numpy as np
 
 from controllers.base import Observation
@@ -57,15 +60,17 @@ def sac_command(mode: str, x: np.ndarray, plan: np.ndarray | None, rng: np.rando
     return -DELTA_MAX_RAD if nxt >= 0 else DELTA_MAX_RAD
 
 
-def run_nominal(f: SafetyFilter, x0, delta_prev, steps, mode, lam, rng):
+def run_nominal(f: SafetyFilter, x0, delta_prev, steps, mode, lam, rng, commands=None):
     """Closed loop on the nominal model; returns (max slack, worst |delta|, worst |d delta|, max |e_y|, counters).
 
-    The random commands of a trajectory are drawn at once: the same numbers, in the same order, as one
-    draw per step (Generator.uniform), and the generator ends in the same state.
+    random: the trajectory's commands are `commands`, or drawn from rng at once (the same numbers, in
+    the same order, as one Generator.uniform draw per step, and the generator ends in the same state).
     """
     x, d = np.array(x0, dtype=float), float(delta_prev)
     f.reset()
-    drawn = rng.uniform(-DELTA_MAX_RAD, DELTA_MAX_RAD, size=steps).tolist() if mode == "random" else None
+    if mode == "random" and commands is None:
+        commands = rng.uniform(-DELTA_MAX_RAD, DELTA_MAX_RAD, size=steps)
+    drawn = None if commands is None else list(commands)
     slack = big_d = big_dd = big_ey = 0.0
     step = MODEL.step
     for k in range(steps):
@@ -78,3 +83,40 @@ def run_nominal(f: SafetyFilter, x0, delta_prev, steps, mode, lam, rng):
         d = d_new
         x = step(x, d)
     return np.array([slack, big_d, big_dd, big_ey]), f.counters
+
+
+TOTALS = ("slack_active", "solver_failed", "backup_used", "constrained")
+
+
+def run_chunk(mode: str, lam: float, states, steps: int, commands) -> tuple[np.ndarray, dict[str, int]]:
+    """run_nominal from each state in turn with one filter; the worst values and the summed counters."""
+    f = make_filter()
+    worst = np.zeros(4)
+    totals = dict.fromkeys(TOTALS, 0)
+    for i, (x0, dp) in enumerate(states):
+        w, counts = run_nominal(f, x0, dp, steps, mode, lam, None, None if commands is None else commands[i])
+        worst = np.maximum(worst, w)
+        for key in totals:
+            totals[key] += counts[key]
+    return worst, totals
+
+
+def run_states(mode: str, lam: float, states, steps: int, rng: np.random.Generator, workers: int
+               ) -> tuple[np.ndarray, dict[str, int]]:
+    """run_nominal from every state, in `workers` processes (fixed contiguous chunks, so deterministic).
+
+    random: every trajectory's commands are drawn here first, state after state, which are the numbers
+    a draw per step in one loop over the states would give.
+    """
+    commands = rng.uniform(-DELTA_MAX_RAD, DELTA_MAX_RAD, size=(len(states), steps)) if mode == "random" else None
+    bounds = np.linspace(0, len(states), max(workers, 1) + 1).astype(int)
+    jobs = [(mode, lam, states[a:b], steps, None if commands is None else commands[a:b])
+            for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    if len(jobs) == 1:
+        parts = [run_chunk(*jobs[0])]
+    else:
+        ctx = multiprocessing.get_context("forkserver")  # never fork a process that may hold SUMO or Zenoh threads
+        with ProcessPoolExecutor(max_workers=len(jobs), mp_context=ctx) as pool:
+            parts = list(pool.map(run_chunk, *zip(*jobs, strict=True)))
+    worst = np.max([w for w, _ in parts], axis=0)
+    return worst, {key: sum(t[key] for _, t in parts) for key in TOTALS}

@@ -1,6 +1,7 @@
 """The predictive safety filter: its guarantees on the nominal model, its lambda mapping, its bounds."""
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ from controllers.hybrid import blend
 from controllers.mpc import MpcController
 from controllers.safety_filter import SLACK_ACTIVE_TOL, FilterConfig
 from controllers.vehicle import DELTA_MAX_RAD, DELTA_RATE_MAX_RAD
-from tests.filter_helpers import MODEL, PARAMS, feasible_states, make_filter, obs, run_nominal, sac_command
+from tests.filter_helpers import MODEL, PARAMS, feasible_states, make_filter, obs, run_states, sac_command
 
 RATE = DELTA_RATE_MAX_RAD
 
@@ -172,18 +173,13 @@ STEPS = 400
 def test_recursive_feasibility_on_the_nominal_model(mode, lam):
     """From feasible random states, 400 steps with hostile SAC commands: no slack, ever.
 
-    Takes about 3 min per mode here (3 334 states x 400 steps, ~120 us per filtered step).
+    Measured alone, on two cores (one process per core, each a contiguous half of the states):
+    see scenarios/filter/RESULTS.md ("The recursive-feasibility test").
     """
     f = make_filter()
     rng = np.random.default_rng({"random": 11, "wrong_way": 12, "adversarial": 13}[mode])
     states = feasible_states(f, STATES_TOTAL // 3, rng)
-    worst = np.zeros(4)
-    totals = dict.fromkeys(("slack_active", "solver_failed", "backup_used", "constrained"), 0)
-    for x0, dp in states:
-        w, counts = run_nominal(f, x0, dp, STEPS, mode, lam, rng)
-        worst = np.maximum(worst, w)
-        for key in totals:
-            totals[key] += counts[key]
+    worst, totals = run_states(mode, lam, states, STEPS, rng, workers=min(2, os.cpu_count() or 1))
     assert totals["slack_active"] == 0 and totals["solver_failed"] == 0 and totals["backup_used"] == 0
     assert worst[0] <= SLACK_ACTIVE_TOL
     assert worst[1] <= DELTA_MAX_RAD and worst[2] <= RATE + 1e-12
