@@ -107,8 +107,8 @@ def main() -> None:
         ref = None
         for solver in ("daqp", "osqp", "proxsuite", "piqp"):
             if wrong and solver == "proxsuite":
-                # measured in a probe: ~0.5 s per step and every solve failing at mu_w(lam_pass) ~ 1e6
-                print(f"| {case} | proxsuite | not run (probe: ~5e5 µs/step, all solves failed) | | | | | | |")
+                # measured in a probe: one IC (400 steps) did not finish in 300 s at mu_w(lam_pass) ~ 9e5
+                print(f"| {case} | proxsuite | not run (re-probed: one IC, 400 steps, not done in 300 s) | | | | | | |")
                 continue
             grid = GRID if not wrong else [(0.4, 0.1), (-0.4, -0.1), (0.0, 0.0)]
             t, d, c, q = run(solver, lam, wrong, seeds=range(5) if not wrong else range(1), grid=grid)

@@ -15,10 +15,11 @@ f = 1 - |delta_ss| / delta_max). The state constraints are softened with an exac
 penalty: for rho (1 + mu_w) above the multipliers of the hard problem, s = 0 whenever the hard
 QP is feasible, and the soft QP is always feasible (U = delta_prev held is). The quadratic
 part has the linear part's weight, so the slack's unconstrained minimiser is s = -1 whatever
-mu_w: a dual active-set solver (DAQP) works on v = R w + R^-T f, and a slack weight
-rho (1 + mu_w) ~ 1e9 over a fixed small quadratic weight (1e-2 before) shifted v by ~1e11,
-which cancelled to ~1e-5 absolute error in the rows: "solved" plans that broke |e_y| <= e_max
-by up to 2e-5 m at lambda = inf and left the state outside the feasible set (issue 14).
+mu_w. A dual active-set solver (DAQP) works on v = R w + R^-T f (H = R'R); a slack weight
+rho (1 + mu_w) ~ 9e8 (lambda = inf) over a fixed quadratic weight eps = 1e-2 (before) put the
+slack's coordinate of v at ~ rho (1 + mu_w) / sqrt(eps) ~ 9e9, and the rows, evaluated in v,
+cancelled to ~1e-5 absolute error: "solved" plans that broke |e_y| <= e_max by up to 2e-5 m
+with s = 0, so the next state was outside the feasible set (issue 14; tests/test_safety_filter.py).
 
 The SAC weight is mu_w = lambda / (2 gamma), gamma = (H^-1)_00. Then, where no
 constraint binds, the optimum is the paper's blend in its first input,

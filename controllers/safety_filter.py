@@ -7,7 +7,7 @@ applied last step), |e_y| <= e_max softened with an exact penalty, and x_N in X_
 (`controllers.invariant_set`). lambda (from the scheduler, in `obs.lam`) maps to
 mu_w = lambda / (2 gamma), monotone: lambda = 0 is the MPC, the unconstrained optimum
 is the paper's blend with alpha = lambda / (1 + lambda), and lambda >= `lam_pass`
-(default 1e4, so mu_w stays below ~1e6 where the dual active-set solve is still exact)
+(default 1e4: mu_w ~ 9e5 on the paper's model)
 puts delta_SAC through exactly wherever it is safe and projects it otherwise.
 
 Always an answer, never a silent one: every step reports in its info whether the
@@ -78,7 +78,7 @@ class FilterConfig(Params):
     e_max_m: float = Field(E_MAX_DEFAULT_M, gt=0)  # lateral bound |e_y| <= e_max over the horizon
     rate_max_rad: float = Field(DELTA_RATE_MAX_RAD, gt=0)  # |delta_k - delta_{k-1}| per step
     lam_pass: float = Field(1e4, gt=0)  # from here on delta_SAC is put through exactly where safe (see solve)
-    slack_weight: float = Field(1e3, gt=0)  # rho of the exact penalty rho (1 + mu_w) s on the relative violation s
+    slack_weight: float = Field(1e3, gt=0)  # rho of the exact penalty rho (1 + mu_w) (s + s^2 / 2) on s
     solver: Literal["daqp", "osqp", "proxsuite", "piqp"] = "daqp"  # by measurement: benchmarks/bench_filter.py
     fast_path: bool = True  # the unconstrained optimum is the QP's when it violates nothing (strictly convex)
     v2x_adapted: bool = False  # also on with controller.mpc.v2x_adapted
