@@ -41,6 +41,9 @@ VEHICLE_WIDTH_M = 1.8  # a mid-size car
 E_MAX_DEFAULT_M = (LANE_WIDTH_M - VEHICLE_WIDTH_M) / 2.0  # 0.85 m: the body stays inside its lane
 SLACK_ACTIVE_TOL = 1e-6  # relative violation above which a step counts as slack active
 PASS_TOL_RAD = 1e-6  # |delta - delta_SAC| above which a step counts as an intervention
+# slack above which delta_SAC is not passed through at lambda >= lam_pass (the plan with delta_0 = delta_SAC must
+# be hard-feasible, not merely within SLACK_ACTIVE_TOL: a pass with s = 7e-7 left the state outside the set)
+PASS_SLACK_TOL = 1e-9
 Fraction = Annotated[float, Field(gt=0, le=1)]
 
 
@@ -163,7 +166,8 @@ class SafetyFilter:
         """The filtered plan U, its slack s and the step's flags (constrained, solver_failed, backup_used).
 
         lambda >= lam_pass: delta_SAC itself is tried first (delta_0 fixed, MPC cost for the rest);
-        if that plan needs no slack it is applied exactly, else the QP with mu_w(lam_pass) projects it.
+        if that plan needs no slack (s <= PASS_SLACK_TOL) it is applied exactly, else the QP with
+        mu_w(lam_pass) projects it.
         Both solves use mu_w(lam_pass) (with delta_0 fixed the SAC term is a constant), so the
         solver keeps one Hessian and its warm start across them.
         """
@@ -187,7 +191,7 @@ class SafetyFilter:
                 w, ok = self._qp_solve(qp, mu_w, delta_sac)
             finally:
                 qp.fix_first(None)
-            if ok and w[-1] <= SLACK_ACTIVE_TOL:
+            if ok and w[-1] <= PASS_SLACK_TOL:
                 return w[:-1], max(float(w[-1]), 0.0), flags
         w, ok = self._qp_solve(qp, mu_w, delta_sac)
         if ok:

@@ -227,3 +227,21 @@ def test_projected_plans_meet_their_rows_at_full_authority(mode, x0, dp):
         worst = max(worst, float(np.max(g - up)), float(np.max(lo - g)))
         d, x = d_new, MODEL.step(x, d_new)
     assert worst <= 1e-9
+
+
+def test_a_sac_command_a_hair_outside_the_safe_interval_is_not_passed_through():
+    """delta_0 = delta_SAC needs a slack of 6.9e-7 here (under SLACK_ACTIVE_TOL): it must be projected, not passed.
+
+    The state is step 331 of a random-command run at lambda = inf (seed 22, state 162); passing such a
+    command with its small slack put the state outside the feasible set.
+    """
+    x = [0.47289205588046995, 0.16895545549854016, 0.212455242448555, 0.3522204542475714]
+    dp, ds = 0.06220895897236878, -0.03880025287554262
+    f = make_filter()
+    delta, info = f.filter(obs(x, dp, lam=math.inf), ds)
+    assert info["slack"] <= 1e-12 and info["constrained"]
+    assert 0.0 < abs(delta - ds) < 1e-3  # projected into the safe interval, by little
+    qp = f._last_qp
+    lo, up = qp.row_bounds(f._stack(obs(x, dp)))
+    g = qp.a[:, :-1] @ f._plan
+    assert max(float(np.max(g - up)), float(np.max(lo - g))) <= 1e-9
