@@ -9,6 +9,7 @@ route polyline and its lane spans, so `cosim render RUN_DIR` needs nothing else.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -16,6 +17,14 @@ from controllers.files import atomic_write
 
 MU_EVERY = 5  # steps between friction snapshots (0.25 s at 0.05 s: weather changes over seconds)
 MAX_STEPS = 72_000  # an hour of simulated time at 0.05 s: the video of a longer run shows its first hour
+
+
+class TrafficPoint(NamedTuple):
+    """A vehicle as the video draws it (what split mode's road frames carry of the bridge's samples)."""
+
+    x_m: float
+    y_m: float
+    s_m: float
 
 
 class RenderLog:
@@ -34,6 +43,14 @@ class RenderLog:
             if self._s_mid is None:
                 self._s_mid = np.array([0.5 * (sp.s0_m + sp.s1_m) for sp in bridge.route.lanes])
             self.mu.append(bridge.surface_friction(self._s_mid))
+
+    def add(self, k: int, traffic: list[tuple[float, float, float]], span_mu: list[float] | None) -> None:
+        """Record a step another process recorded (split mode: from the road frame)."""
+        if k >= MAX_STEPS:
+            return
+        self.traffic.append(tuple(TrafficPoint(*v) for v in traffic))
+        if span_mu is not None:
+            self.mu.append(np.asarray(span_mu))
 
     def arrays(self, route) -> dict[str, np.ndarray]:
         counts = np.array([len(t) for t in self.traffic], dtype=np.int32)

@@ -29,6 +29,8 @@ import numpy as np
 
 from controllers.kinds import CONTROLLERS
 from cosim.errors import CosimError
+from cosim.render_log import MAX_STEPS as MAX_RENDER_STEPS
+from cosim.render_log import MU_EVERY, RenderLog
 from cosim.road import RoadLifetime, RoadSample
 from cosim.roads import build_road
 from cosim.scenario import EpisodeSpec, Scenario
@@ -58,6 +60,8 @@ class RoadFrame(msgspec.Struct, array_like=True, frozen=True):
     extra: dict[str, float]
     error: str = ""
     v2x_marker: dict[str, int] | None = None  # the V2X step's frames per source (None: V2X off)
+    traffic: list[tuple[float, float, float]] = []  # the vehicles around the ego (x, y, s), for the video
+    span_mu: list[float] | None = None  # the route spans' friction on the render log's snapshot steps
 
 
 class EgoState(msgspec.Struct, array_like=True, frozen=True):
@@ -174,6 +178,15 @@ class _Channel:
 ENCODER = msgspec.msgpack.Encoder()
 
 
+def render_data(road, k: int) -> tuple[list[tuple[float, float, float]], list[float] | None]:
+    """What the ego side's render log needs of step k, from the world's (the same side file as embedded)."""
+    log = getattr(road, "render_log", None)
+    if log is None or not log.traffic or k >= MAX_RENDER_STEPS:
+        return [], None
+    traffic = [(float(v.x_m), float(v.y_m), float(v.s_m)) for v in log.traffic[-1]]
+    return traffic, ([float(m) for m in log.mu[-1]] if k % MU_EVERY == 0 and log.mu else None)
+
+
 def serve_episode(scenario: Scenario, spec: EpisodeSpec, session) -> None:
     """The world side of one episode: SUMO, V2X sources and the road frames, in lockstep with the ego."""
     run_id = scenario.run_id(spec)
@@ -218,9 +231,10 @@ def serve_episode(scenario: Scenario, spec: EpisodeSpec, session) -> None:
             except CosimError as exc:
                 return fail(k, exc)
             marker = world_side.last_counts if world_side is not None else None
+            traffic, span_mu = render_data(road, k)
             chan.pub.put(ENCODER.encode(RoadFrame(k, sample.t_s, sample.s_m, sample.kappa, sample.mu_true,
                                                   [float(v) for v in preview], dict(sample.extra),
-                                                  v2x_marker=marker)))
+                                                  v2x_marker=marker, traffic=traffic, span_mu=span_mu)))
         chan.get("final ego state")
 
 
@@ -237,6 +251,7 @@ class RemoteRoad(RoadLifetime):
         self._frame: RoadFrame | None = None
         self.route = None
         self._k = 0
+        self.render_log = RenderLog()  # filled from the road frames: the world process records it
 
     def start(self) -> None:
         from cosim.sumo.geometry import build_route_geometry
@@ -260,6 +275,7 @@ class RemoteRoad(RoadLifetime):
             raise CosimError("split: the world and ego processes disagree on v2x.enabled")
         if self._on_marker is not None:
             self._on_marker(k, frame.v2x_marker)
+        self.render_log.add(k, frame.traffic, frame.span_mu)
         self._frame, self._k = frame, k
         return RoadSample(t_s=frame.t_s, s_m=frame.s_m, kappa=frame.kappa, mu_true=frame.mu_true,
                           extra=dict(frame.extra))

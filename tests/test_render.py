@@ -97,3 +97,14 @@ def test_world_env_rgb_array_goes_through_the_renderer():
     assert img.shape == (SIZE_PX[1], SIZE_PX[0], 3) and img.dtype == np.uint8
     ego = np.all(img == np.array(EGO, dtype=np.uint8), axis=2)
     assert ego.sum() > 50 and abs(np.nonzero(ego)[1].mean() - 0.3 * SIZE_PX[0]) < 4.0
+
+
+@pytest.mark.slow
+def test_a_split_run_renders_the_same_video_as_the_embedded_one(tmp_path):
+    """The world process records what the video needs and sends it on the road frames: same side file, same MP4."""
+    wet = str(ROOT / "scenarios/wet_curve.yaml")
+    for mode in ("embedded", "split"):
+        argv = ["run", wet, "--out", str(tmp_path / mode), "--set", "duration_s=4", "--video"]
+        assert main(argv + (["--split"] if mode == "split" else [])) == 0
+    for name in ("render_0.npz", "video.mp4"):
+        assert (tmp_path / "split" / name).read_bytes() == (tmp_path / "embedded" / name).read_bytes(), name
