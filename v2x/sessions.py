@@ -71,13 +71,14 @@ class EmbeddedBus:
     """
 
     def __init__(self, config: BusConfig, sources: Mapping[str, MessageKind], first_step: int = 0,
-                 two_sessions: bool = False) -> None:
+                 two_sessions: bool = False, listen: bool = False) -> None:
+        """``listen`` (bus tests only): the one session also listens on loopback, so a rogue peer can reach it."""
         if len(sources) > config.max_sources:  # the ego's inbox is sized for max_sources (a full one blocks)
             raise V2XError(f"{len(sources)} sources on one bus; the ego side takes at most "
                            f"max_sources={config.max_sources}")
         self._sessions: list[zenoh.Session] = []
         try:
-            if two_sessions:
+            if two_sessions or listen:
                 ego_session, self.endpoint = open_listener()
             else:
                 ego_session, self.endpoint = open_session(), None

@@ -56,7 +56,7 @@ def test_barrier_errors():
 
 def test_garbage_on_the_bus_is_counted_and_the_loop_goes_on():
     config = BusConfig(run_id="garbage")
-    with EmbeddedBus(config, TWO, two_sessions=True) as bus:  # a listening ego session, as in split mode
+    with EmbeddedBus(config, TWO, listen=True) as bus:  # a session a rogue peer can reach
         rogue = open_session(connect=[bus.endpoint])
         try:
             rogue_pub = rogue.declare_publisher(data_key("garbage", MessageKind.FRICTION, "a"))
@@ -110,7 +110,7 @@ def test_raw_flood_from_a_rogue_peer_does_not_stall_or_leak():
     scenario = DemoScenario(seed=5, steps=40, bus=BusConfig(run_id="rawflood"))
     base = run_embedded(scenario)
     n = 100_000
-    with EmbeddedBus(scenario.bus, SOURCES, two_sessions=True) as bus:  # a listening ego session, as split mode's
+    with EmbeddedBus(scenario.bus, SOURCES, listen=True) as bus:  # a session a rogue peer can reach
         pub, ego = DemoPublisher(scenario, bus.publisher), DemoEgo(scenario, bus.subscriber)
         rogue = open_session(connect=[bus.endpoint])
         try:
