@@ -296,8 +296,9 @@ def _cmd_keys(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not args.force:
         raise CosimError(f"{out}: exists (give --force to replace the keys it holds)")
-    Keyring.generate(scenario.v2x).save(out)
-    print(f"keys for {len(Keyring.generate(scenario.v2x).secrets)} sources of {scenario.name}: {out} "
+    keys = Keyring.generate(scenario.v2x)
+    keys.save(out)
+    print(f"keys for {len(keys.secrets)} sources of {scenario.name}: {out} "
           "(owner-only; give both sides `--set v2x.keys=FILE`)")
     return 0
 
