@@ -70,7 +70,7 @@ def run(solver: str, lam: float, wrong_way: bool, seeds=range(5), grid=GRID):
                 all_t.append(t)
                 all_d.append(d)
                 for key in counts:
-                    counts[key] += c[key]
+                    counts[key] += c[f"filter_{key}"]
     finally:
         cls.solve = inner
     return np.concatenate(all_t), np.concatenate(all_d), counts, np.array(qp_t)

@@ -110,7 +110,8 @@ class SafetyFilter:
 
     @property
     def counters(self) -> dict[str, int]:
-        return dict(self._counts)
+        """Per-episode counts as `filter_<count>`, as the MPC's are `mpc_<count>` (one vocabulary in metrics)."""
+        return {f"filter_{key}": value for key, value in self._counts.items()}
 
     def reset(self) -> None:
         self.sac.reset()

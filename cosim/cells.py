@@ -28,7 +28,7 @@ def cell_hash(cell: Cell) -> str:
 
 
 TRACE_KEEP = ("t", "s", "e_y", "delta", "lambda", "mu_true", "kappa")
-SOLVER_FALLBACKS = ("mpc_osqp_failures", "solver_failed")  # episode counters: the MPC's, the filter's
+SOLVER_FALLBACKS = ("mpc_osqp_failures", "filter_solver_failed")  # episode counters: the MPC's, the filter's
 
 
 def _failed_entry(scenario: Scenario, spec, error: str) -> dict[str, Any]:

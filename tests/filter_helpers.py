@@ -97,7 +97,7 @@ def run_chunk(mode: str, lam: float, states, steps: int, commands) -> tuple[np.n
         w, counts = run_nominal(f, x0, dp, steps, mode, lam, None, None if commands is None else commands[i])
         worst = np.maximum(worst, w)
         for key in totals:
-            totals[key] += counts[key]
+            totals[key] += counts[f"filter_{key}"]
     return worst, totals
 
 

@@ -133,8 +133,8 @@ def test_counters_are_per_episode():
         d, _ = f.act(obs(x, d, lam=12.0))
         x = MODEL.step(x, d)
     c = f.counters
-    assert c["steps"] == 20 and c["constrained"] >= 1 and c["slack_active"] == 0
-    assert set(c) >= {"slack_active", "solver_failed", "backup_used", "interventions"}
+    assert c["filter_steps"] == 20 and c["filter_constrained"] >= 1 and c["filter_slack_active"] == 0
+    assert set(c) >= {"filter_slack_active", "filter_solver_failed", "filter_backup_used", "filter_interventions"}
     f.reset()
     assert all(v == 0 for v in f.counters.values())
 
@@ -153,14 +153,14 @@ def test_a_failing_solver_falls_back_to_the_previous_plan_shifted():
         model.settings = limits
     assert info["solver_failed"] and info["backup_used"]
     assert d2 == pytest.approx(plan[1], abs=1e-15)
-    assert f.counters["backup_used"] == 1
+    assert f.counters["filter_backup_used"] == 1
 
 
 def test_a_state_outside_the_feasible_set_uses_the_slack_and_says_so():
     f = make_filter()
     delta, info = f.act(obs([1.2, 0.3, 1.0, 0.5], 0.0, lam=12.0))
     assert info["slack_active"] and info["slack"] > SLACK_ACTIVE_TOL
-    assert f.counters["slack_active"] == 1
+    assert f.counters["filter_slack_active"] == 1
     assert abs(delta) <= RATE  # the input constraints stay hard
 
 
