@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.metrics import DIVERGENCE_EY_M, episode_metrics
+from cosim.metrics import episode_metrics
 
 MEMORY_ROWS = 200_000
 CHUNK_ROWS = 50_000
@@ -44,33 +44,21 @@ class Trace:
             with np.load(path) as data:
                 yield {k: data[k] for k in data.files}
 
-    def metrics(self) -> dict[str, float | bool]:
-        """The paper's metrics (`cosim.metrics`) from e_y(1..T) and delta(0..T-1), in one pass."""
+    def column(self, name: str) -> np.ndarray:
+        """One whole column (NaN where a row has none), gathered from the chunks if the trace spilled."""
         if not self.chunks:
-            e_y = self.columns["e_y"][1:]
-            delta = self.columns["delta"][:-1] if "delta" in self.columns else np.zeros(0)
-            return episode_metrics(e_y, delta) if len(e_y) else {}
-        sq = absmax = absdelta = 0.0
-        n_e = n_d = 0
-        finite, last, start = True, math.nan, 0
-        for chunk in self.iter_chunks():
-            e, d = chunk["e_y"], chunk.get("delta", np.full(len(chunk["e_y"]), np.nan))
-            stop = start + len(e)
-            lo = 1 if start == 0 else 0  # row 0 (x_0) is not a post-step state
-            hi = len(e) - 1 if stop == self.rows else len(e)  # row T has no command
-            e_post = e[lo:]
-            finite = finite and bool(np.all(np.isfinite(e_post)))
-            if finite and len(e_post):
-                sq += float(np.sum(e_post**2))
-                absmax = max(absmax, float(np.max(np.abs(e_post))))
-            n_e += len(e_post)
-            absdelta += float(np.sum(np.abs(d[:hi])))
-            n_d += hi
-            last, start = float(e[-1]), stop
-        rmse = math.sqrt(sq / n_e) if finite else math.inf
-        absmax = absmax if finite else math.inf
-        return {"rmse_ey": rmse, "max_abs_ey": absmax, "mean_abs_delta": absdelta / n_d if n_d else math.nan,
-                "final_ey": last, "diverged": bool(absmax > DIVERGENCE_EY_M)}
+            return self.columns.get(name, np.full(self.rows, np.nan))
+        return np.concatenate([c.get(name, np.full(len(next(iter(c.values()))), np.nan))
+                               for c in self.iter_chunks()])
+
+    def metrics(self) -> dict[str, float | bool]:
+        """The paper's metrics (`cosim.metrics`) from e_y(1..T) and delta(0..T-1): the same numbers spilled or not.
+
+        Only these two columns are gathered whole (8 bytes a row each), never the trace.
+        """
+        e_y = self.column("e_y")[1:]
+        delta = self.column("delta")[:-1] if "delta" in self.columns else np.zeros(0)
+        return episode_metrics(e_y, delta) if len(e_y) else {}
 
     def nansum(self, column: str) -> float:
         return float(sum(np.nansum(c[column]) for c in self.iter_chunks() if column in c))

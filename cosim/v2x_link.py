@@ -49,8 +49,7 @@ class WorldSideV2X:
 
     def __init__(self, config: V2XConfig, route, lane_frictions: Mapping[str, float], weather: WeatherTimeline,
                  seed: int, publisher: BusPublisher, signers: Mapping[str, Signer]) -> None:
-        self.config, self.weather, self._lane_mu = config, weather, lane_frictions
-        self.route = route
+        self.config, self.weather = config, weather
         self._profiles = [(span, self.weather.profile(span.edge_id, (span.s0_m, span.s1_m)))
                           for span in route.lanes if not span.internal]  # compiled once: read every step
         context = SourceContext(route, lane_frictions, self.weather_state, seed)
