@@ -118,3 +118,11 @@ def test_every_output_is_strict_json(tmp_path):
     def refuse(name):
         raise ValueError(name)
     json.loads((out / "metrics.json").read_text(), parse_constant=refuse)
+
+
+def test_yaml_nested_too_deep_is_one_line(capsys, tmp_path):
+    """3 000 levels of brackets overflowed PyYAML's recursive composer (a RecursionError traceback)."""
+    path = tmp_path / "deep.yaml"
+    path.write_text("name: deep\nsteps: " + "[" * 3000 + "]" * 3000 + "\n")
+    one_line(capsys, ["run", str(path)], "nests deeper than")
+
