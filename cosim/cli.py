@@ -67,8 +67,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise CosimError(f"--gui: {args.scenario} has no SUMO road to show (road.kind: {scenario.road.kind!r})")
     if args.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
         raise CosimError("--gui: sumo-gui needs a display and DISPLAY is not set (run headless without --gui)")
-    if (args.split or args.connect) and not scenario.road.has_route:
-        raise CosimError(f"{args.scenario}: split mode needs a SUMO road (road.kind: sumo), got {scenario.road.kind!r}")
+    if args.split or args.connect:
+        require_route(scenario, args.scenario)
     out = Path(args.out) if args.out else default_run_dir(scenario)
     prepare_run_dir(out)  # before any work: a run that cannot be written is not started
     scenario = bind_run_folder(scenario, out)  # SUMO's own outputs (road.sumo_outputs) go into the run folder
@@ -276,6 +276,12 @@ def world_factory(args: argparse.Namespace, overrides: list[str], scenario):
                 stop_child(proc, grace_s=1.0 if sys.exc_info()[0] is None else 0.2)
 
 
+def require_route(scenario, path: str) -> None:
+    """Split mode serves a route (its geometry crosses to the ego side): the analytic road has none."""
+    if not scenario.road.has_route:
+        raise CosimError(f"{path}: split mode needs a SUMO road (road.kind: sumo), got {scenario.road.kind!r}")
+
+
 def stop_child(proc: subprocess.Popen, grace_s: float = 1.0) -> None:
     """Let the world process finish on its own for ``grace_s``, then end it (SIGTERM, then SIGKILL)."""
     for stop in (None, proc.terminate, proc.kill):
@@ -316,8 +322,7 @@ def _cmd_world(args: argparse.Namespace) -> int:
     from cosim.split import serve_world
 
     scenario = load_scenario(args.scenario, args.set)
-    if not scenario.road.has_route:
-        raise CosimError(f"{args.scenario}: split mode needs a SUMO road (road.kind: sumo), got {scenario.road.kind!r}")
+    require_route(scenario, args.scenario)
     return serve_world(scenario, args.listen)
 
 
