@@ -1,9 +1,10 @@
 """Ed25519 signing of V2X envelopes, a scenario-level trust list and a receiver-side verifier.
 
 The signature covers the header (kind, key id, send time, sequence number) and the payload
-bytes, see :func:`v2x.messages.signing_bytes`. Keys for scenarios and tests are derived
-deterministically from a seed string, ``SigningKey(sha256(seed))``; a key's id is its HashedId8
-(last 8 bytes of SHA-256 of the public key, as in ETSI TS 103 097 / IEEE 1609.2).
+bytes, see :func:`v2x.messages.signing_bytes`. A key's id is its HashedId8 (last 8 bytes of
+SHA-256 of the public key, as in ETSI TS 103 097 / IEEE 1609.2). Runs sign with secret keys
+(`cosim.v2x_keys`); keys derived from a seed string, ``SigningKey(sha256(seed))``, are for
+tests and demos only: anyone who knows the string can sign with them.
 
 The :class:`Verifier` never raises on bad bytes: every message is either accepted or counted
 under exactly one :class:`RejectReason`.
@@ -38,7 +39,7 @@ from v2x.params import Params
 
 
 def signing_key_from_seed(seed: str) -> SigningKey:
-    """Deterministic Ed25519 key: ``SigningKey(sha256(seed))``. For scenarios and tests only."""
+    """Deterministic Ed25519 key: ``SigningKey(sha256(seed))``. For tests and demos only (anyone can derive it)."""
     return SigningKey(hashlib.sha256(seed.encode("utf-8")).digest())
 
 
@@ -55,7 +56,7 @@ class Signer:
     name
         Sender name as it appears in the trust list (e.g. ``"rsu_north"``).
     signing_key
-        Ed25519 private key; use :func:`signing_key_from_seed` in scenarios.
+        Ed25519 private key (runs: secret ones, `cosim.v2x_keys`; tests: :func:`signing_key_from_seed`).
     """
 
     def __init__(self, name: str, signing_key: SigningKey) -> None:
