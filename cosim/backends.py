@@ -115,6 +115,25 @@ def _reachable(address: str) -> None:
         raise CosimError(f"--address {address}: no Ray head node answers there ({exc})") from None
 
 
+def _init_private_ray(ray: Any, workers: int) -> None:
+    """Start a private local Ray instance whose daemons and workers ignore SIGINT.
+
+    A terminal's Ctrl-C reaches the whole foreground process group. Ray's GCS and raylet
+    would die of it while the driver still talks to them, and the driver's core worker
+    then aborts the process (exit 1, a C++ stack trace) instead of the clean exit 130.
+    The children inherit SIG_IGN from the driver across exec. The driver alone takes the
+    interrupt, cancels its tasks and shuts Ray down in order.
+    """
+    import signal
+
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level="ERROR",
+                 object_store_memory=200 * 2**20)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def run_ray(todo: dict[str, Cell], on_done: OnDone, workers: int, keep_traces: bool = False,
             address: str | None = None) -> None:
     """Compute `todo` as Ray tasks; `on_done(hash, doc)` per cell, in the driver."""
@@ -125,8 +144,7 @@ def run_ray(todo: dict[str, Cell], on_done: OnDone, workers: int, keep_traces: b
     if not ray.is_initialized():
         try:
             if address is None:
-                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level="ERROR",
-                         object_store_memory=200 * 2**20)
+                _init_private_ray(ray, workers)
             else:
                 _reachable(address)
                 ray.init(address=address, log_to_driver=False, logging_level="ERROR")
