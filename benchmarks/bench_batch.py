@@ -104,9 +104,10 @@ def main() -> None:
               f"with {400} in flight (the driver's ceiling: {1e3 / pipelined_ms:.0f} tasks/s)")
         ray_cost = (walls[("ray", 1)][0] - base) / len(cells) * 1e3
         print(f"Ray's extra cost per cell at one worker (ray x1 - local x1): {ray_cost:.0f} ms")
-        eff = 0.9  # assumed parallel efficiency per core (see RESULTS.md: not measurable on a shared machine)
+        eff = base / walls[("local", 2)][0] / 2  # measured: the two-worker pool's speed-up per worker
         print("\nprojection, 1 000 000 episodes of this suite's mix, nodes of 2 cores like this one, "
-              f"{per_core:.2f} episodes per CPU-second, parallel efficiency {eff} and a driver ceiling of "
+              f"{per_core:.2f} episodes per CPU-second, parallel efficiency {eff:.2f} (local x2, measured) "
+              f"and a driver ceiling of "
               f"{1e3 / pipelined_ms:.0f} cells/s (one episode per cell):")
         for nodes in (1, 8, 64):
             compute_h = 1e6 / (per_core * 2 * nodes * eff) / 3600

@@ -156,22 +156,22 @@ def run_ray(todo: dict[str, Cell], on_done: OnDone, workers: int, keep_traces: b
         slots = max(1, int(ray.cluster_resources().get("CPU", workers))) * IN_FLIGHT_PER_WORKER
         queue = list(todo)
         running: dict[Any, str] = {}
-        try:
-            while queue or running:
-                while queue and len(running) < slots:
-                    key = queue.pop(0)
-                    running[task.remote(todo[key], keep_traces)] = key
-                ready, _ = ray.wait(list(running), num_returns=1)
-                for ref in ready:
-                    key = running.pop(ref)
-                    try:
-                        doc = ray.get(ref)
-                    except RayError as exc:  # the task's worker died more than max_retries times
-                        doc = errored_doc(todo[key], f"{type(exc).__name__}: {exc}".splitlines()[0])
-                    on_done(key, doc)
-        finally:
-            for ref in running:
-                ray.cancel(ref, force=True)
+        # On Ctrl-C the tasks still running are not cancelled one by one: a force-cancel racing
+        # the task's own completion trips a fatal check in Ray's core worker (2.60, "Tried to
+        # complete task that was not pending") and aborts the driver. Ending the driver's Ray
+        # job (shutdown below, or the driver's exit on a cluster) ends the job's workers.
+        while queue or running:
+            while queue and len(running) < slots:
+                key = queue.pop(0)
+                running[task.remote(todo[key], keep_traces)] = key
+            ready, _ = ray.wait(list(running), num_returns=1)
+            for ref in ready:
+                key = running.pop(ref)
+                try:
+                    doc = ray.get(ref)
+                except RayError as exc:  # the task's worker died more than max_retries times
+                    doc = errored_doc(todo[key], f"{type(exc).__name__}: {exc}".splitlines()[0])
+                on_done(key, doc)
     finally:
         if started:
             ray.shutdown()
