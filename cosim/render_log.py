@@ -38,7 +38,7 @@ class RenderLog:
     def record(self, k: int, sample, bridge) -> None:
         if k >= MAX_STEPS:  # bounded memory: a run of any length keeps at most this much
             return
-        self.traffic.append(sample.traffic)
+        self.traffic.append(sample.traffic + sample.behind if sample.behind else sample.traffic)
         if k % MU_EVERY == 0:
             if self._s_mid is None:
                 self._s_mid = np.array([0.5 * (sp.s0_m + sp.s1_m) for sp in bridge.route.lanes])

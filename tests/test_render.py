@@ -71,6 +71,30 @@ def test_same_run_same_frames_and_bytes_traffic_where_sumo_put_it(tmp_path):
     assert cols.min() - ego_cols.min() == pytest.approx(dx_m * SCALING_PX_PER_M, abs=3.0)
 
 
+@pytest.mark.slow
+def test_vehicles_behind_the_ego_are_drawn_behind_it(tmp_path):
+    """The bridge reports traffic up to BEHIND_M behind the ego for the video; V2X still sees only ahead."""
+    import csv
+
+    out = tmp_path / "run"
+    assert main(["run", WET, "--out", str(out)]) == 0  # a vehicle comes within ~40 m behind by t = 28 s
+    rows = list(csv.DictReader((out / "trace.csv").open()))
+    with np.load(out / "render_0.npz") as d:
+        counts = d["traffic_counts"]
+    more = [k for k in range(1, len(counts)) if counts[k] > float(rows[k]["vehicles_ahead"])]
+    assert more, "no vehicle behind the ego in the render log"
+    k = more[-1]
+    for i, frame in enumerate(frames_of_run(out)):
+        if i == k:
+            frame = frame.copy()
+            break
+    hx, hy = (float(rows[k][c]) - float(rows[k - 1][c]) for c in ("x", "y"))  # the ego's direction of travel
+    er, ec = np.nonzero(mask(frame, EGO))
+    tr, tc = np.nonzero(mask(frame, TRAFFIC))
+    along_px = (tc - ec.mean()) * hx - (tr - er.mean()) * hy  # screen rows grow downwards
+    assert (along_px < -10.0 * SCALING_PX_PER_M * np.hypot(hx, hy)).any()  # a vehicle drawn > 10 m behind
+
+
 def test_render_cli_exits_2_on_a_bad_run_dir(tmp_path, capsys):
     assert main(["render", str(tmp_path / "missing")]) == 2
     assert "not a run folder" in capsys.readouterr().err

@@ -31,7 +31,7 @@ from cosim.sumo.config import SumoRoadConfig
 from cosim.sumo.ego import choose_ego_type, index_normal_lanes, insert_ego, take_over
 from cosim.sumo.geometry import LaneSpan, RouteGeometry, geometry_from_sumo
 from cosim.sumo.launch import SumoInputs, checked_inputs, output_files, sumo_command
-from cosim.sumo.samples import EgoSample, FrictionSharing, VehicleSample
+from cosim.sumo.samples import BEHIND_M, EgoSample, FrictionSharing, VehicleSample
 from cosim.sumo.surface import LaneWeather
 
 EGO_ID = "ego"
@@ -293,11 +293,11 @@ class SumoBridge:
         ego = self._ego
         api.vehicle.subscribeContext(ego, tc.CMD_GET_VEHICLE_VARIABLE, cfg.traffic.context_radius_m, _CONTEXT_VARS)
         api.vehicle.addSubscriptionFilterDownstreamDistance(cfg.traffic.context_radius_m)
-        api.vehicle.addSubscriptionFilterUpstreamDistance(0.0)
+        api.vehicle.addSubscriptionFilterUpstreamDistance(BEHIND_M)
         widest = max(api.edge.getLaneNumber(e) for e in self._edges)
-        if widest > 1:  # the filters above see the ego's lane only: on a multi-lane road, every lane ahead
+        if widest > 1:  # the filters above see the ego's lane only: on a multi-lane road, every lane around
             api.vehicle.addSubscriptionFilterLanes(list(range(1 - widest, widest)), noOpposite=True,
-                                                   downstreamDist=cfg.traffic.context_radius_m, upstreamDist=0.0)
+                                                   downstreamDist=cfg.traffic.context_radius_m, upstreamDist=BEHIND_M)
         self._t0_s = api.simulation.getTime()
         self._last = self._sample(api, 0.0)
 
@@ -349,25 +349,37 @@ class SumoBridge:
         span = route.lane_at(s)
         # the filters act from the first step after subscribing; the results at t = 0 are unfiltered
         radius = self._config.traffic.context_radius_m
-        traffic = sorted(
-            (vs for vs in (self._vehicle(api, vid, vals, s) for vid, vals in res.items() if vid != me)
-             if 0.0 <= vs.distance_ahead_m <= radius),
-            key=lambda vs: vs.distance_ahead_m,
-        )
+        ahead, behind = [], []
+        for vid, vals in res.items():
+            if vid == me:
+                continue
+            v_s = self._vehicle_s(vals)
+            if 0.0 <= v_s - s <= radius:
+                ahead.append(self._vehicle(api, vid, vals, v_s, s))
+            elif -BEHIND_M <= v_s - s < 0.0:  # drawn in the video only: no friction reading
+                x_v, y_v = vals[tc.VAR_POSITION]
+                behind.append(VehicleSample(vid, v_s, v_s - s, x_v, y_v, vals[tc.VAR_SPEED], vals[tc.VAR_LANE_ID],
+                                            None))
+        ahead.sort(key=lambda vs: vs.distance_ahead_m)
+        behind.sort(key=lambda vs: -vs.distance_ahead_m)
         return EgoSample(
             t_s=t_s, s_m=s, x_m=x, y_m=y, speed_mps=ego[tc.VAR_SPEED],
             road_heading_rad=route.heading_at(s), road_kappa_per_m=route.kappa_at(s),
             edge_id=span.edge_id, lane_id=span.lane_id, friction=api.lane.getFriction(span.lane_id),
-            traffic=tuple(traffic),
+            traffic=tuple(ahead), behind=tuple(behind),
         )
 
-    def _vehicle(self, api: ModuleType, vid: str, vals: dict, ego_s: float) -> VehicleSample:
-        x, y = vals[tc.VAR_POSITION]
+    def _vehicle_s(self, vals: dict) -> float:
+        """A context vehicle's arc length along the ego route."""
         s = self.route.s_of(vals[tc.VAR_LANE_ID], vals[tc.VAR_LANEPOSITION])
         if s is None:  # on a parallel lane of a route edge, else anywhere: project onto the route
             s = self.route.s_on_edge(vals[tc.VAR_LANE_ID], vals[tc.VAR_LANEPOSITION])
         if s is None:
-            s, _ = self.route.project(x, y)
+            s, _ = self.route.project(*vals[tc.VAR_POSITION])
+        return s
+
+    def _vehicle(self, api: ModuleType, vid: str, vals: dict, s: float, ego_s: float) -> VehicleSample:
+        x, y = vals[tc.VAR_POSITION]
         reading = None
         if self._sharing.shares(api.vehicletype, vid, vals[tc.VAR_TYPE]):
             try:

@@ -8,6 +8,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+BEHIND_M = 60.0  # how far behind the ego the bridge reports traffic, for the video (its view shows ~43 m back)
+
 
 class VehicleSample(NamedTuple):
     """A vehicle downstream of the ego, from the ego's context subscription.
@@ -38,7 +40,9 @@ class EgoSample(NamedTuple):
     the ego's reference point (SUMO's front bumper) along the route polyline,
     ``x_m``/``y_m`` its SUMO position (with the lateral offset), ``edge_id`` /
     ``lane_id`` the route lane under it at s, ``friction`` the true μ of that lane.
-    ``traffic`` is sorted by distance ahead.
+    ``traffic`` is sorted by distance ahead (what V2X and the trace see); ``behind`` holds the
+    vehicles up to ``BEHIND_M`` behind the ego, nearest first, without friction readings: only
+    the video draws them.
     """
 
     t_s: float
@@ -52,6 +56,7 @@ class EgoSample(NamedTuple):
     lane_id: str
     friction: float
     traffic: tuple[VehicleSample, ...]
+    behind: tuple[VehicleSample, ...] = ()
 
 
 @dataclass
