@@ -20,7 +20,6 @@ from cosim.scenario import load_scenario
 from cosim.split import spawn_world
 from cosim.world import RemoteWorld, embedded_world
 from v2x.affinity import one_core
-from v2x.sessions import open_session
 
 STEPS = 2000
 
@@ -40,8 +39,12 @@ def split_rate(overrides: list[str], cpu: int | None) -> float:
     Keyring.generate(load_scenario("scenarios/wet_curve.yaml", overrides).v2x).save(keys)
     overrides = [*overrides, f"v2x.keys={keys}"]  # both processes hold the run's keys
     scenario = load_scenario("scenarios/wet_curve.yaml", overrides)
-    proc, endpoint = spawn_world("scenarios/wet_curve.yaml", overrides, cpu=cpu)
-    session = open_session(connect=[endpoint])
+    from cosim.split import open_split_session
+    from cosim.v2x_tls import make_tls_files
+
+    tls = make_tls_files(keys.parent / "tls")
+    proc, endpoint = spawn_world("scenarios/wet_curve.yaml", overrides, keys.parent / "tls", cpu=cpu)
+    session = open_split_session(connect=[endpoint], tls=tls["ego"])
     try:
         return timed(scenario, RemoteWorld(session))
     finally:

@@ -69,6 +69,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise CosimError("--gui: sumo-gui needs a display and DISPLAY is not set (run headless without --gui)")
     if args.split or args.connect:
         require_route(scenario, args.scenario)
+    if (args.tls is not None or args.insecure) and not args.connect:
+        raise CosimError("--tls/--insecure: only with --connect (--split makes its own certificates)")
+    if args.connect:
+        from cosim.split import check_endpoint
+
+        check_endpoint("--connect", args.connect, args.tls, args.insecure)
     out = Path(args.out) if args.out else default_run_dir(scenario)
     prepare_run_dir(out)  # before any work: a run that cannot be written is not started
     scenario = bind_run_folder(scenario, out)  # SUMO's own outputs (road.sumo_outputs) go into the run folder
@@ -234,37 +240,47 @@ def add_batch_parsers(sub) -> None:
 
 @contextlib.contextmanager
 def world_factory(args: argparse.Namespace, overrides: list[str], scenario):
-    """Where the episodes' worlds live: here (`embedded_world`), or a world process (--split, --connect)."""
+    """Where the episodes' worlds live: here (`embedded_world`), or a world process (--split, --connect).
+
+    ``--split`` makes the run's throw-away material in a folder only this user can read, removed
+    after the run: the V2X signing keys (unless the scenario names a key file) and a CA with a
+    certificate for each role, for the mutual-TLS link (the CA's private key never touches the disk).
+    """
     from cosim.world import RemoteWorld, embedded_world
 
     if not (args.split or args.connect):
         yield embedded_world
         return
-    from cosim.split import spawn_world
+    from cosim.split import open_split_session, spawn_world
     from cosim.v2x_keys import Keyring
+    from cosim.v2x_tls import make_tls_files, role_files
     from v2x.affinity import one_core
     from v2x.errors import V2XError
-    from v2x.sessions import open_session
 
     with contextlib.ExitStack() as stack:
         proc = None
         endpoint = args.connect
         keys = None
-        if args.split and scenario.v2x.enabled and scenario.v2x.keys is None:
-            # the run's keys, for this process and the world process only (a folder only this user can read)
+        tls = None
+        if args.split:
             import shutil
             import tempfile
 
-            folder = Path(tempfile.mkdtemp(prefix="cosim-keys-"))
+            folder = Path(tempfile.mkdtemp(prefix="cosim-split-"))  # mode 0700
             stack.callback(shutil.rmtree, folder, ignore_errors=True)
-            keys = Keyring.generate(scenario.v2x)
-            keys.save(folder / "keys.json")
-            overrides = [*overrides, f"v2x.keys={folder / 'keys.json'}"]
-        if args.split:  # both processes on one core: the lockstep alternates between them
-            proc, endpoint = spawn_world(args.scenario, overrides, cpu=stack.enter_context(one_core()))
+            tls_dir = folder / "tls"
+            tls = make_tls_files(tls_dir)["ego"]
+            if scenario.v2x.enabled and scenario.v2x.keys is None:
+                keys = Keyring.generate(scenario.v2x)
+                keys.save(folder / "keys.json")
+                overrides = [*overrides, f"v2x.keys={folder / 'keys.json'}"]
+            # both processes on one core: the lockstep alternates between them
+            proc, endpoint = spawn_world(args.scenario, overrides, tls_dir, cpu=stack.enter_context(one_core()))
+        else:
+            tls = role_files(Path(args.tls), "ego") if args.tls is not None else None
         try:
             try:
-                session = open_session(connect=[endpoint])
+                session = open_split_session(connect=[endpoint], tls=tls)
             except V2XError as exc:
                 raise CosimError(f"--connect {endpoint}: {exc}") from None
             try:
@@ -302,10 +318,19 @@ def _cmd_keys(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not args.force:
         raise CosimError(f"{out}: exists (give --force to replace the keys it holds)")
+    tls_dir = Path(args.tls) if args.tls is not None else None
+    if tls_dir is not None and (tls_dir / "ca.pem").exists() and not args.force:
+        raise CosimError(f"--tls {tls_dir}: holds certificates (give --force to replace them)")
     keys = Keyring.generate(scenario.v2x)
     keys.save(out)
     print(f"keys for {len(keys.secrets)} sources of {scenario.name}: {out} "
           "(owner-only; give both sides `--set v2x.keys=FILE`)")
+    if tls_dir is not None:
+        from cosim.v2x_tls import make_tls_files
+
+        make_tls_files(tls_dir, args.host, args.days)
+        print(f"TLS: a CA and the world's and the ego's certificates in {tls_dir} (owner-only): ca.pem to both "
+              "hosts, world.pem/world.key to the world's, ego.pem/ego.key to the ego's; give both `--tls DIR`")
     return 0
 
 
@@ -319,11 +344,14 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 def _cmd_world(args: argparse.Namespace) -> int:
     from cosim.scenario import load_scenario
-    from cosim.split import serve_world
+    from cosim.split import check_endpoint, serve_world
+    from cosim.v2x_tls import role_files
 
+    check_endpoint("--listen", args.listen, args.tls, args.insecure)
+    tls = role_files(Path(args.tls), "world") if args.tls is not None else None
     scenario = load_scenario(args.scenario, args.set)
     require_route(scenario, args.scenario)
-    return serve_world(scenario, args.listen)
+    return serve_world(scenario, args.listen, tls)
 
 
 def progress(items, desc: str, disable: bool = False):
@@ -346,9 +374,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--gui", action="store_true", help="show the run in sumo-gui (TraCI; SUMO roads only)")
     where = run.add_mutually_exclusive_group()
     where.add_argument("--split", action="store_true",
-                       help="split mode: SUMO and the V2X sources in a second process, over Zenoh TCP")
+                       help="split mode: SUMO and the V2X sources in a second process, over Zenoh mutual TLS")
     where.add_argument("--connect", default=None, metavar="ENDPOINT",
-                       help="split mode against `cosim world` elsewhere, e.g. tcp/10.0.0.2:7447")
+                       help="split mode against `cosim world` elsewhere, e.g. tls/10.0.0.2:7447 (with --tls)")
+    run.add_argument("--tls", default=None, metavar="DIR",
+                     help="--connect: the folder with ca.pem, ego.pem, ego.key (`cosim keys ... --tls DIR`)")
+    run.add_argument("--insecure", action="store_true",
+                     help="--connect: allow a plain tcp/ endpoint (no authentication: any peer can join)")
     run.add_argument("--video", action="store_true", help="also write video.mp4 of episode 0 (cosim render)")
     run.add_argument("--gif", action="store_true", help="also write video.gif (implies --video)")
     run.set_defaults(func=_cmd_run)
@@ -362,7 +394,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     world = sub.add_parser("world", help="serve the SUMO/V2X side of a scenario to `cosim run --connect`")
     world.add_argument("scenario")
-    world.add_argument("--listen", default="tcp/127.0.0.1:7447", metavar="ENDPOINT")
+    world.add_argument("--listen", default="tls/127.0.0.1:7447", metavar="ENDPOINT")
+    world.add_argument("--tls", default=None, metavar="DIR",
+                       help="the folder with ca.pem, world.pem, world.key (`cosim keys ... --tls DIR`)")
+    world.add_argument("--insecure", action="store_true",
+                       help="allow a plain tcp/ endpoint (no authentication: any peer can join)")
     world.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     world.set_defaults(func=_cmd_world)
 
@@ -370,7 +406,12 @@ def build_parser() -> argparse.ArgumentParser:
     keys.add_argument("scenario")
     keys.add_argument("out", help="the key file to write (owner-only permissions)")
     keys.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    keys.add_argument("--force", action="store_true", help="replace an existing key file")
+    keys.add_argument("--force", action="store_true", help="replace an existing key file (and certificates)")
+    keys.add_argument("--tls", default=None, metavar="DIR",
+                      help="also a CA and the world's and ego's TLS certificates in DIR (split mode's link)")
+    keys.add_argument("--host", action="append", default=[], metavar="NAME",
+                      help="a DNS name or IP the world is reached at, besides loopback (repeatable)")
+    keys.add_argument("--days", type=float, default=30.0, help="how long the certificates are valid")
     keys.set_defaults(func=_cmd_keys)
 
     rep = sub.add_parser("reproduce", help="the paper's Tables 2-5 and Fig. 1 as degenerate scenarios")

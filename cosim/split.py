@@ -1,4 +1,4 @@
-"""Split mode: the SUMO/V2X side and the ego side as two processes (or hosts) over Zenoh TCP.
+"""Split mode: the SUMO/V2X side and the ego side as two processes (or hosts) over Zenoh TLS.
 
 World side (`serve_world`, `cosim world`): owns SUMO and the V2X sources. Per step k
 it applies the ego's state x_k (write-back), steps SUMO, publishes the V2X frames on
@@ -8,6 +8,14 @@ loop of `cosim run --connect`): takes road frame k, runs scheduler, controller a
 plant, publishes x_{k+1} on `cosim/<run>/ego`. Every number crosses as a MessagePack
 float64, the V2X bus is in lockstep and both sides run the same code with the same
 seeds, so the trace is byte-identical to the embedded run's.
+
+The link is mutual TLS (`cosim.v2x_tls`: a CA of the run's, a certificate per role) and both
+sessions enforce Zenoh access control (`split_access_control`): a peer without a certificate of
+the run's CA cannot connect; one with the ego's certificate cannot put world keys, one with the
+world's cannot put ego keys. What a holder of a valid certificate can still do to the lockstep
+is detected: road frames and ego states carry their step and a wrong one ends the episode, and
+the ego side counts the V2X step markers it receives against those it expects
+(`v2x_markers_*` trace columns, ``markers`` in metrics.json; a difference is the episode's error).
 
 Every put between the processes costs ~25-100 µs here, so a step has as few as the lockstep
 allows: the V2X marker rides on the road frame, and the bus's ack flow control is off (the
@@ -96,6 +104,64 @@ def route_shapes(route) -> list[tuple[str, str, list[tuple[float, float]], float
 
 def alive_key(run_id: str, side: str) -> str:
     return f"cosim/{run_id}/alive/{side}"
+
+
+# What each role puts (run ids are one key chunk). The V2X frames and markers are the world's; acks the ego's.
+ROLE_KEYS = {
+    "world": {"put": ["cosim/*/road", "cosim/*/v2x/**"], "liveliness_token": ["cosim/*/alive/world"]},
+    "ego": {"put": ["cosim/*/ego", "cosim/*/ack"], "liveliness_token": ["cosim/*/alive/ego"]},
+}
+
+
+def split_access_control() -> dict:
+    """Zenoh ``access_control`` for both split-mode sessions: deny by default; per peer role, by its certificate.
+
+    A session applies it to every remote peer: it takes from a peer (ingress) only the puts and
+    liveliness tokens of that peer's role, and sends it (egress) only those of the other role,
+    its own. Subscriptions and liveliness queries are allowed both ways on ``cosim/**``.
+    """
+    from cosim.v2x_tls import ROLES
+
+    rules, policies = [], []
+    declares = {"id": "declares", "permission": "allow", "flows": ["ingress", "egress"], "key_exprs": ["cosim/**"],
+                "messages": ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"]}
+    rules.append(declares)
+    for role, other in (("world", "ego"), ("ego", "world")):
+        mine = []
+        for flow, owner in (("ingress", role), ("egress", other)):
+            for message, keys in ROLE_KEYS[owner].items():
+                rule_id = f"{role}-{flow}-{message}"
+                rules.append({"id": rule_id, "permission": "allow", "flows": [flow], "messages": [message],
+                              "key_exprs": keys})
+                mine.append(rule_id)
+        policies.append({"rules": [*mine, "declares"], "subjects": [role]})
+    subjects = [{"id": role, "cert_common_names": [cn]} for role, cn in ROLES.items()]
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
+            "policies": policies}
+
+
+def open_split_session(listen: list[str] | None = None, connect: list[str] | None = None, tls=None):
+    """A split-mode Zenoh session: mutual TLS with ``tls`` (:class:`v2x.sessions.TlsFiles`) and the roles' access
+    control; ``tls=None``: plain TCP (``--insecure``), no authentication."""
+    from v2x.sessions import open_session
+
+    return open_session(listen or [], connect or [], tls=tls,
+                        access_control=split_access_control() if tls is not None else None)
+
+
+def check_endpoint(option: str, endpoint: str, tls_dir, insecure: bool) -> None:
+    """A split endpoint must be ``tls/`` with certificates, or ``tcp/`` when the user said --insecure."""
+    proto = endpoint.split("/", 1)[0] if "/" in endpoint else ""
+    if proto == "tls" and tls_dir is None:
+        raise CosimError(f"{option} {endpoint}: a tls/ endpoint needs --tls DIR (the certificates of "
+                         "`cosim keys SCENARIO FILE --tls DIR`)")
+    if proto == "tcp" and not insecure:
+        raise CosimError(f"{option} {endpoint}: plain TCP lets any process on the network join the run; use a tls/ "
+                         "endpoint with --tls DIR, or say --insecure")
+    if proto == "tls" and insecure:
+        raise CosimError(f"{option} {endpoint}: --insecure is for tcp/ endpoints only")
+    if proto not in ("tls", "tcp"):
+        raise CosimError(f"{option} {endpoint!r}: expected tls/HOST:PORT (or tcp/HOST:PORT with --insecure)")
 
 
 class _Channel:
@@ -224,6 +290,9 @@ def serve_episode(scenario: Scenario, spec: EpisodeSpec, session) -> None:
                 state = chan.get("ego state")
                 if state.done:
                     return
+                if state.step != k:  # a second ego-side sender (or a lost state) would shift the lockstep
+                    return fail(k, CosimError(f"split: expected ego state {k}, got {state.step} (a second "
+                                              "ego-side sender on the run's keys?)"))
                 road.write_back(np.asarray(state.x))
             try:
                 sample = road.advance(k)
@@ -270,7 +339,8 @@ class RemoteRoad(RoadLifetime):
         if frame.error:
             raise CosimError(frame.error)
         if frame.step != k:
-            raise CosimError(f"split: expected road frame {k}, got {frame.step}")
+            raise CosimError(f"split: expected road frame {k}, got {frame.step} (a second world-side sender on the "
+                             "run's keys?)")
         if (frame.v2x_marker is None) != (self._on_marker is None):
             raise CosimError("split: the world and ego processes disagree on v2x.enabled")
         if self._on_marker is not None:
@@ -299,12 +369,13 @@ class RemoteRoad(RoadLifetime):
         return None if self.route is None else np.asarray(self.route.points_m)
 
 
-def serve_world(scenario: Scenario, listen: str) -> int:
-    """`cosim world`: serve every episode of the scenario, in order, to one ego process."""
-    from v2x.sessions import open_session
+def serve_world(scenario: Scenario, listen: str, tls=None) -> int:
+    """`cosim world`: serve every episode of the scenario, in order, to one ego process.
 
+    ``tls``: the world's :class:`v2x.sessions.TlsFiles` (None: plain TCP, ``--insecure``).
+    """
     try:
-        session = open_session(listen=[listen])
+        session = open_split_session(listen=[listen], tls=tls)
     except V2XError as exc:
         raise CosimError(f"--listen {listen}: {exc}") from None
     try:
@@ -315,15 +386,19 @@ def serve_world(scenario: Scenario, listen: str) -> int:
     return 0
 
 
-def spawn_world(scenario_path: str, overrides: list[str], cpu: int | None = None) -> tuple[subprocess.Popen, str]:
-    """Start `cosim world` for this scenario on a free loopback port; returns the process and its endpoint.
+def spawn_world(scenario_path: str, overrides: list[str], tls_dir: Path,
+                cpu: int | None = None) -> tuple[subprocess.Popen, str]:
+    """Start `cosim world` for this scenario on a free loopback ``tls/`` port; returns the process and its endpoint.
 
-    ``cpu``: run the world process on that CPU only (see :func:`v2x.affinity.one_core`).
+    ``tls_dir``: the run's certificates (`cosim.v2x_tls.make_tls_files`); the world uses its own, the
+    caller connects with the ego's. ``cpu``: run the world process on that CPU only (see
+    :func:`v2x.affinity.one_core`).
     """
     from v2x.sessions import free_tcp_endpoint
 
-    endpoint = free_tcp_endpoint()
-    cmd = [sys.executable, "-m", "cosim.cli", "world", str(Path(scenario_path)), "--listen", endpoint]
+    endpoint = free_tcp_endpoint(protocol="tls")
+    cmd = [sys.executable, "-m", "cosim.cli", "world", str(Path(scenario_path)), "--listen", endpoint,
+           "--tls", str(tls_dir)]
     for item in overrides:
         cmd += ["--set", item]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)

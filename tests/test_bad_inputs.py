@@ -71,13 +71,26 @@ def test_out_that_is_a_file_or_unwritable_fails_before_the_run(capsys, tmp_path)
         one_line(capsys, ["run", NOMINAL, "--out", str(ro / "x")], "cannot write")
 
 
-def test_world_on_a_busy_or_malformed_endpoint(capsys):
+def test_world_on_a_busy_or_malformed_endpoint(capsys, tmp_path):
+    from cosim.v2x_tls import make_tls_files
+
+    make_tls_files(tmp_path / "tls")
     with socket.socket() as busy:
         busy.bind(("127.0.0.1", 0))
         busy.listen()
         port = busy.getsockname()[1]
-        one_line(capsys, ["world", WET, "--listen", f"tcp/127.0.0.1:{port}"], "--listen")
+        one_line(capsys, ["world", WET, "--listen", f"tls/127.0.0.1:{port}", "--tls", str(tmp_path / "tls")],
+                 "--listen")
+        one_line(capsys, ["world", WET, "--listen", f"tcp/127.0.0.1:{port}", "--insecure"], "--listen")
     one_line(capsys, ["world", WET, "--listen", "nonsense"], "--listen")
+
+
+def test_split_endpoints_without_authentication_are_refused_before_any_work(capsys, tmp_path):
+    one_line(capsys, ["world", WET, "--listen", "tcp/127.0.0.1:7447"], "--insecure")
+    one_line(capsys, ["world", WET, "--listen", "tls/127.0.0.1:7447"], "needs --tls DIR")
+    one_line(capsys, ["world", WET, "--listen", "tls/127.0.0.1:7447", "--tls", str(tmp_path)], "no ca.pem")
+    one_line(capsys, ["run", WET, "--connect", "tcp/127.0.0.1:7447", "--out", str(tmp_path / "r")], "--insecure")
+    one_line(capsys, ["run", WET, "--tls", str(tmp_path), "--out", str(tmp_path / "r")], "only with --connect")
 
 
 def test_ablate_with_no_controllers(capsys, tmp_path):

@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import socket
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import msgspec
 import zenoh
@@ -19,31 +22,58 @@ from v2x.errors import V2XError
 from v2x.messages import MessageKind
 
 
-def session_config(listen: Sequence[str] = (), connect: Sequence[str] = ()) -> zenoh.Config:
-    """Zenoh peer config: explicit endpoints, multicast scouting off, no scouting delay."""
+@dataclass(frozen=True)
+class TlsFiles:
+    """Mutual TLS: the CA that signs every peer, and this session's own certificate and private key (PEM)."""
+
+    ca: Path
+    cert: Path
+    key: Path
+
+
+def _json(value: Any) -> str:
+    return msgspec.json.encode(value).decode()
+
+
+def session_config(listen: Sequence[str] = (), connect: Sequence[str] = (), tls: TlsFiles | None = None,
+                   access_control: Mapping[str, Any] | None = None) -> zenoh.Config:
+    """Zenoh peer config: explicit endpoints, multicast scouting off, no scouting delay.
+
+    ``tls``: the ``tls/`` endpoints present ``tls.cert`` (listening and connecting alike) and
+    accept only a peer whose certificate ``tls.ca`` signed (``enable_mtls``). ``access_control``:
+    Zenoh's ``access_control`` section (rules, subjects, policies), as a plain mapping.
+    """
     config = zenoh.Config()
     config.insert_json5("mode", '"peer"')
     config.insert_json5("scouting/multicast/enabled", "false")
     config.insert_json5("scouting/delay", "0")
-    config.insert_json5("listen/endpoints", msgspec.json.encode(list(listen)).decode())
-    config.insert_json5("connect/endpoints", msgspec.json.encode(list(connect)).decode())
+    config.insert_json5("listen/endpoints", _json(list(listen)))
+    config.insert_json5("connect/endpoints", _json(list(connect)))
+    if tls is not None:
+        link = {"root_ca_certificate": str(tls.ca), "enable_mtls": True,
+                "listen_certificate": str(tls.cert), "listen_private_key": str(tls.key),
+                "connect_certificate": str(tls.cert), "connect_private_key": str(tls.key)}
+        config.insert_json5("transport/link/tls", _json(link))
+    if access_control is not None:
+        config.insert_json5("access_control", _json(dict(access_control)))
     return config
 
 
-def open_session(listen: Sequence[str] = (), connect: Sequence[str] = ()) -> zenoh.Session:
+def open_session(listen: Sequence[str] = (), connect: Sequence[str] = (), tls: TlsFiles | None = None,
+                 access_control: Mapping[str, Any] | None = None) -> zenoh.Session:
     """Open a peer session; a :class:`V2XError` names the endpoints if Zenoh refuses."""
     try:
-        return zenoh.open(session_config(listen, connect))
+        return zenoh.open(session_config(listen, connect, tls, access_control))
     except zenoh.ZError as exc:
         raise V2XError(f"cannot open Zenoh session (listen={list(listen)}, connect={list(connect)}): {exc}") from None
 
 
-def free_tcp_endpoint(host: str = "127.0.0.1") -> str:
-    """``tcp/<host>:<port>`` with a port the OS just reported free (bind to port 0)."""
+def free_tcp_endpoint(host: str = "127.0.0.1", protocol: str = "tcp") -> str:
+    """``<protocol>/<host>:<port>`` (tcp or tls) with a TCP port the OS just reported free (bind to port 0)."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
         probe.bind((host, 0))
         port = probe.getsockname()[1]
-    return f"tcp/{host}:{port}"
+    return f"{protocol}/{host}:{port}"
 
 
 def open_listener(attempts: int = 5) -> tuple[zenoh.Session, str]:

@@ -59,7 +59,10 @@ def test_same_seed_same_bytes_and_split_mode_is_byte_identical(tmp_path):
     assert (a / "v2x_timeline.png").is_file() and (a / "route_map.png").is_file()
 
 
-def test_one_core_pins_every_thread_and_the_spawned_world():
+def test_one_core_pins_every_thread_and_the_spawned_world(tmp_path):
+    from cosim.v2x_tls import make_tls_files
+
+    make_tls_files(tmp_path / "tls")
     before = os.sched_getaffinity(0)
     worker = threading.Thread(target=time.sleep, args=(1.0,))
     worker.start()  # a thread that exists before the pinning is moved too
@@ -67,7 +70,7 @@ def test_one_core_pins_every_thread_and_the_spawned_world():
         assert cpu in before
         tids = [int(t) for t in os.listdir("/proc/self/task")]
         assert all(os.sched_getaffinity(t) == {cpu} for t in tids if os.path.isdir(f"/proc/self/task/{t}"))
-        proc, _ = spawn_world(str(WET), SHORT, cpu=cpu)
+        proc, _ = spawn_world(str(WET), SHORT, tmp_path / "tls", cpu=cpu)
         try:
             assert os.sched_getaffinity(proc.pid) == {cpu}
         finally:
@@ -181,13 +184,15 @@ def test_rejections_by_reason_are_in_metrics(tmp_path):
     assert set(v2x["sent"]) == {"v2x_sent", "v2x_lost", "v2x_dropped"}
 
 
-def test_world_and_ego_that_disagree_on_v2x_fail_with_one_clear_error():
+def test_world_and_ego_that_disagree_on_v2x_fail_with_one_clear_error(tmp_path):
+    from cosim.split import open_split_session
     from cosim.v2x_keys import Keyring
+    from cosim.v2x_tls import make_tls_files
     from cosim.world import RemoteWorld
-    from v2x.sessions import open_session
 
-    proc, endpoint = spawn_world(str(WET), [*SHORT, "v2x.enabled=false"])
-    session = open_session(connect=[endpoint])
+    tls = make_tls_files(tmp_path / "tls")
+    proc, endpoint = spawn_world(str(WET), [*SHORT, "v2x.enabled=false"], tmp_path / "tls")
+    session = open_split_session(connect=[endpoint], tls=tls["ego"])
     try:
         sc = load_scenario(WET, SHORT)  # V2X on here
         res = run_episode(sc, sc.episodes()[0], RemoteWorld(session, Keyring.generate(sc.v2x)))
@@ -202,15 +207,17 @@ def test_a_world_process_killed_mid_run_is_reported_within_two_seconds(tmp_path)
     """kill -9 of `cosim world`: the ego ends the episode with the cause, not after the 30 s timeout."""
     import signal
 
+    from cosim.split import open_split_session
     from cosim.v2x_keys import Keyring
+    from cosim.v2x_tls import make_tls_files
     from cosim.world import RemoteWorld
-    from v2x.sessions import open_session
 
     keys = tmp_path / "keys.json"
     Keyring.generate(load_scenario(WET).v2x).save(keys)
+    tls = make_tls_files(tmp_path / "tls")
     long = ["duration_s=90", "controller.kind=mpc", f"v2x.keys={keys}"]  # both processes hold the run's keys
-    proc, endpoint = spawn_world(str(WET), long)
-    session = open_session(connect=[endpoint])
+    proc, endpoint = spawn_world(str(WET), long, tmp_path / "tls")
+    session = open_split_session(connect=[endpoint], tls=tls["ego"])
     killed_at = []
 
     def kill_soon():  # once the world serves the episode (its token is up), a second into the run
@@ -255,10 +262,12 @@ def test_sigint_to_a_split_run_ends_both_processes_keeps_the_partial_run(tmp_pat
         time.sleep(0.1)
     world = _children(proc.pid)
     assert world, "the world process did not start"
-    from v2x.sessions import open_session
+    from cosim.split import open_split_session
+    from cosim.v2x_tls import role_files
 
-    args = Path(f"/proc/{world[0]}/cmdline").read_text().split("\0")
-    watcher = open_session(connect=[args[args.index("--listen") + 1]])
+    args = Path(f"/proc/{world[0]}/cmdline").read_text().split("\0")  # the run's certificates: the same user's
+    watcher = open_split_session(connect=[args[args.index("--listen") + 1]],
+                                 tls=role_files(Path(args[args.index("--tls") + 1]), "ego"))
     try:  # the run is under way once the world serves the episode (its liveliness token is up)
         while not list(watcher.liveliness().get("cosim/wet_curve-0/alive/world", timeout=1.0)):
             assert time.monotonic() < deadline
