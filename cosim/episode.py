@@ -115,6 +115,9 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, world: WorldFactory = emb
             finally:  # before the stack closes the bus
                 if v2x is not None:
                     summary = v2x.summary()
+            disturbed = v2x.lockstep_error(summary["markers"]) if v2x is not None else None
+            if disturbed is not None:  # another sender on the bus: the run is never a success
+                raise CosimError(disturbed)
     except CosimError as exc:
         error = str(exc)
     except KeyboardInterrupt:

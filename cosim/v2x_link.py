@@ -147,6 +147,8 @@ class EgoV2X:
         self.verifier = Verifier(trust, config.verifier, distance_to_road)
         self.world = WorldModel(s_of, config.world_model)
         self.side = EgoSide(subscriber, self.verifier, self.world)
+        self.subscriber = subscriber
+        self.markers_expected = self.markers_received = 0  # lockstep markers: one per step expected
 
     def step(self, k: int, t_s: float, s_m: float) -> EgoV2XStatus:
         try:
@@ -154,6 +156,9 @@ class EgoV2X:
         except V2XError as exc:
             raise CosimError(f"v2x: the ego side failed at t={t_s:.2f} s: {exc}") from None
         rejected = len(report.deliveries) - len(report.accepted)  # each delivery is verified once
+        markers = self.subscriber.markers_last_step
+        self.markers_expected += 1
+        self.markers_received += markers
         est = self.world.friction_ahead(s_m, self.config.preview_m, t_s)
         info = self.world.weather(t_s)
         friction = None if est is None else FrictionAhead(mu=est.mu, age_s=est.age_s, confidence=est.confidence,
@@ -162,12 +167,26 @@ class EgoV2X:
         trace = {"v2x_delivered": len(report.deliveries), "v2x_accepted": len(report.accepted),
                  "v2x_rejected": rejected, "mu_est": est.mu if est else float("nan"),
                  "mu_est_age": est.age_s if est else float("nan"),
-                 "mu_est_conf": est.confidence if est else float("nan")}
+                 "mu_est_conf": est.confidence if est else float("nan"),
+                 "v2x_markers_expected": 1.0, "v2x_markers_received": float(markers)}
         heard = self.world.last_heard_s
         return EgoV2XStatus(friction, weather, trace, None if heard is None else max(t_s - heard, 0.0))
 
+    def marker_totals(self) -> dict[str, int]:
+        """Lockstep markers over the episode: expected (one per step), received for those steps, and for no step."""
+        return {"expected": self.markers_expected, "received": self.markers_received,
+                "unplaced": self.subscriber.markers_unplaced()}
+
+    def lockstep_error(self, totals: dict[str, int]) -> str | None:
+        """The episode's error when another sender disturbed the lockstep (markers it did not expect), else None."""
+        if totals["received"] == totals["expected"] and totals["unplaced"] == 0:
+            return None
+        return (f"v2x: the lockstep was disturbed: {totals['expected']} step markers expected, "
+                f"{totals['received']} received for those steps and {totals['unplaced']} for no step "
+                "(another sender on the run's keys; see v2x_markers_* in the trace)")
+
     def summary(self) -> dict[str, Any]:
         mb = self.world.misbehaviour
-        return {"receiver": dict(sorted(self.verifier.counts.items())),
+        return {"receiver": dict(sorted(self.verifier.counts.items())), "markers": self.marker_totals(),
                 "misbehaviour": {"distrusted": sorted(mb.distrusted), "judged": mb.judged,
                                  "disagreements": mb.disagreements, "unused": self.world.distrusted_messages}}

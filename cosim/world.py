@@ -75,7 +75,9 @@ class RemoteWorld:
         if not cfg.enabled:
             return World(stack.enter_context(RemoteRoad(self.session, run_id)), None)
         # declared before the road starts, so the world's bus finds it; the markers ride on the road frames
-        subscriber = stack.enter_context(BusSubscriber(self.session, split_bus_config(cfg.bus, run_id)))
+        # bus_markers=False: the lockstep takes a step's marker from the world's road frame only
+        subscriber = stack.enter_context(BusSubscriber(self.session, split_bus_config(cfg.bus, run_id),
+                                                       bus_markers=False))
         road = stack.enter_context(RemoteRoad(self.session, run_id, on_marker=subscriber.add_marker))
         try:
             subscriber.wait_ready()

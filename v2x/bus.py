@@ -275,13 +275,19 @@ class BusSubscriber:
     express
         Send the acks express (at once). Not needed with both ends in one session, or when an
         express message follows each ack on the same session anyway (split mode's ego state).
+    bus_markers
+        Take the step markers from the bus's marker key. ``False``: they come by
+        :meth:`add_marker` only (split mode's road frames), and one on the bus key is counted
+        (:attr:`markers_last_step`, :meth:`markers_unplaced`) but never used: a peer cannot
+        announce a step before the world does.
 
     Not thread-safe: every method is called from the thread that runs the ego side.
     """
 
     def __init__(self, session: zenoh.Session, config: BusConfig, first_step: int = 0, local: bool = False,
-                 express: bool = True) -> None:
+                 express: bool = True, bus_markers: bool = True) -> None:
         self.config = config
+        self._bus_markers = bus_markers
         run = config.run_id
         window = (config.max_steps_ahead if config.max_steps_ahead is not None else 64) + 2
         self._staging = StepStaging(first_step, window, config.max_per_source_per_step, config.max_sources)
@@ -321,7 +327,7 @@ class BusSubscriber:
         staging = self._staging
         try:
             if key == self._marker_key:
-                staging.add_marker(MARKER_DECODER.decode(data))
+                staging.add_marker(MARKER_DECODER.decode(data), use=self._bus_markers)
                 return
             frame = FRAME_DECODER.decode(data)
         except msgspec.MsgspecError:
@@ -385,6 +391,16 @@ class BusSubscriber:
         if self._ack is not None:
             self._ack.put(ENCODER.encode(step))
         return queued
+
+    @property
+    def markers_last_step(self) -> int:
+        """Markers that had arrived for the step :meth:`wait_step` claimed last (one is expected)."""
+        return self._staging.last_markers
+
+    def markers_unplaced(self) -> int:
+        """Markers (after staging what has arrived) for a step already claimed or outside the window."""
+        self._drain()
+        return self._staging.markers_unplaced
 
     def release(self, now_s: float) -> list[Delivery]:
         """Messages whose delivery time is <= ``now_s``, in (delivery_time, source, seq) order."""

@@ -82,6 +82,11 @@ class StepStaging:
         self.drops: dict[str, int] = dict.fromkeys(
             ("bad_frame", "late", "out_of_window", "staging_overflow", "unannounced", "duplicate_marker"), 0
         )
+        # Marker accounting (one marker is expected per step): every marker that arrives for a step
+        # still in the window, used or not, until the step is taken; those for no such step.
+        self.marker_arrivals: dict[int, int] = {}
+        self.markers_unplaced = 0
+        self.last_markers = 0  # markers that had arrived for the step :meth:`take` claimed last
 
     def _in_window(self, step: int) -> bool:
         if step < self.next_step:
@@ -108,9 +113,17 @@ class StepStaging:
             return
         bucket.append(frame)
 
-    def add_marker(self, marker: StepMarker) -> None:
-        """Record a step's announced counts (the first marker for a step wins)."""
+    def add_marker(self, marker: StepMarker, use: bool = True) -> None:
+        """Record a step's announced counts (the first marker for a step wins); count every arrival.
+
+        ``use=False``: a marker on a path the lockstep does not take its markers from (the bus key
+        when they ride on another message): counted as arrived, never used.
+        """
         if not self._in_window(marker.step):
+            self.markers_unplaced += 1
+            return
+        self.marker_arrivals[marker.step] = self.marker_arrivals.get(marker.step, 0) + 1
+        if not use:
             return
         if marker.step in self.markers:
             self.drops["duplicate_marker"] += 1
@@ -138,6 +151,7 @@ class StepStaging:
         """Claim a complete step: its announced frames in canonical order; advance ``next_step``."""
         counts = self.markers.pop(step)
         by_source = self.frames.pop(step, {})
+        self.last_markers = self.marker_arrivals.pop(step, 0)
         self.next_step = step + 1
         taken: list[Frame] = []
         for source, frames in by_source.items():

@@ -284,3 +284,74 @@ def test_sigint_to_a_split_run_ends_both_processes_keeps_the_partial_run(tmp_pat
     rows = (out / "trace.csv").read_text().splitlines()
     assert 2 <= len(rows) < 2402  # header + the steps that ran (and x at the stop), not the whole 120 s
     assert json.loads((out / "metrics.json").read_text())["episodes"][0]["error"].startswith("interrupted")
+
+
+@pytest.mark.slow
+def test_markers_from_a_second_world_certificate_holder_are_counted_and_fail_the_run(tmp_path):
+    """A leaked world certificate passes TLS and the ACL; its step markers are counted, never used, and fail the run.
+
+    The rogue is a Zenoh client of the world's session (the world routes for its clients, as the
+    ego sees) and puts empty markers for steps 0..999 on the run's marker key, the attack that
+    suppressed 819 of 859 messages when markers were taken from the bus.
+    """
+    import msgspec
+
+    from cosim.split import open_split_session
+    from cosim.v2x_keys import Keyring
+    from cosim.v2x_tls import make_tls_files
+    from cosim.world import RemoteWorld
+    from v2x.bus import step_key
+    from v2x.lockstep import StepMarker
+    from v2x.sessions import session_config
+
+    keys = tmp_path / "keys.json"
+    Keyring.generate(load_scenario(WET).v2x).save(keys)
+    tls = make_tls_files(tmp_path / "tls")
+    over = [*SHORT, f"v2x.keys={keys}"]
+    proc, endpoint = spawn_world(str(WET), over, tmp_path / "tls")
+    session = open_split_session(connect=[endpoint], tls=tls["ego"])
+    config = session_config(connect=[endpoint], tls=tls["world"])
+    config.insert_json5("mode", '"client"')
+    injected = 1000
+
+    def open_rogue():
+        import zenoh
+
+        deadline = time.monotonic() + 30
+        while True:  # the world process may not listen yet
+            try:
+                return zenoh.open(config)
+            except zenoh.ZError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.05)
+
+    def inject():
+        with open_rogue() as rogue:  # the ACL hides the world's token from it: the ego's session looks
+            while not list(session.liveliness().get("cosim/wet_curve-0/alive/world", timeout=1.0)):
+                time.sleep(0.05)
+            time.sleep(0.5)  # into the run
+            for k in range(injected):
+                rogue.put(step_key("wet_curve-0"), msgspec.msgpack.encode(StepMarker(k, {})))
+            time.sleep(0.5)
+
+    try:
+        sc = load_scenario(WET, over)
+        rogue = threading.Thread(target=inject, daemon=True)
+        rogue.start()
+        res = run_episode(sc, sc.episodes()[0], RemoteWorld(session))
+        rogue.join(timeout=30)
+    finally:
+        session.close()
+        proc.wait(timeout=30)
+    assert res.error is not None and "the lockstep was disturbed" in res.error, res.error
+    m = res.summary["v2x"]["markers"]
+    assert m["expected"] == len(res.trace["t"]) - 1  # one per step (the trace has x at the end too)
+    assert m["received"] + m["unplaced"] - m["expected"] == injected  # every injected marker is counted
+    per_step = res.trace["v2x_markers_received"][:-1]
+    assert np.all(per_step >= 1) and np.sum(per_step == 2) > 0
+    clean = run(f"v2x.keys={keys}")  # embedded, undisturbed: the ego saw the same messages, step for step
+    for col in ("v2x_delivered", "v2x_accepted", "mu_est", "e_y", "delta"):
+        np.testing.assert_array_equal(res.trace[col], clean.trace[col], err_msg=col)
+    assert np.all(clean.trace["v2x_markers_received"][:-1] == 1)
+    assert clean.summary["v2x"]["markers"] == {"expected": m["expected"], "received": m["expected"], "unplaced": 0}

@@ -66,3 +66,17 @@ def test_pending_queue_releases_by_time_and_bounds_per_source():
     assert q.release(0.25) == []
     assert q.push(Frame(1, "a", 9, 0.4, b""))  # room again
     assert [d.delivery_time_s for d in q.release(1.0)] == [0.3, 0.4]
+
+
+def test_every_marker_is_counted_once_and_one_off_the_lockstep_path_is_never_used():
+    st = StepStaging(next_step=0, window_steps=4, max_per_source=8, max_sources=8)
+    st.add_marker(StepMarker(0, {}), use=False)  # a rogue's, on the bus key while markers ride elsewhere
+    st.add_marker(StepMarker(0, {"a": 1}))
+    st.add_marker(StepMarker(0, {}))  # a duplicate: counted, the first used one stays
+    st.add_marker(StepMarker(99, {}))  # outside the window
+    assert st.markers[0] == {"a": 1} and not st.complete(0)
+    st.add_frame(Frame(0, "a", 0, 0.0, b"x"))
+    assert [f.data for f in st.take(0)] == [b"x"]
+    assert st.last_markers == 3 and st.markers_unplaced == 1
+    st.add_marker(StepMarker(0, {}))  # late: for a step already taken
+    assert st.markers_unplaced == 2 and st.marker_arrivals == {}
