@@ -202,7 +202,8 @@ class _Channel:
                 raise CosimError(f"split: the other process is gone (its liveliness token {self.peer} was "
                                  f"withdrawn) while waiting for a peer for {what}")
             if time.monotonic() > deadline:
-                raise CosimError(f"split: no peer for {what} after {TIMEOUT_S:.0f} s")
+                raise CosimError(f"split: no peer for {what} after {TIMEOUT_S:.0f} s (is the other side up at "
+                                 "this endpoint, with certificates of the same CA?)")
             time.sleep(0.001)
 
     def next(self, what: str) -> bytes:
