@@ -89,7 +89,8 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, world: WorldFactory = emb
                 t_loop = time.perf_counter()
                 for k in range(steps):
                     sample = road.advance(k)
-                    status = v2x.step(k, sample.t_s, sample.s_m) if v2x is not None else None
+                    own = (x, delta_prev, kappa_prev)  # the ego's own evidence for the misbehaviour check
+                    status = v2x.step(k, sample.t_s, sample.s_m, own) if v2x is not None else None
                     friction = status.friction_ahead if status is not None else None
                     lam = scheduler.update(SchedulerInputs(
                         t_s=sample.t_s, x=x, delta_prev_rad=delta_prev, kappa_prev=kappa_prev,

@@ -6,7 +6,10 @@ friction-device readings, the weather service reports the worst surface ahead, s
 send their lies; every message is signed, passed through the channel model and published
 with its delivery time, then the step's end marker.
 Ego side (`EgoV2X`): waits for the marker, verifies what is due, folds it into the world
-model and answers the scheduler's questions in plain data.
+model and answers the scheduler's questions in plain data. With the ego's own state it also
+witnesses: `controllers.friction_evidence` turns its model residual and lateral acceleration into
+an interval for the friction under it, and the world model judges the reports of that place
+against it (`v2x.misbehaviour`, ``own``).
 Which process holds which side, and who opens and closes the bus, is `cosim.world`'s
 (embedded) and `cosim.split`'s (split mode) business; both sides here only take what they use.
 """
@@ -20,7 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from controllers.friction_evidence import OwnFrictionEvidence
 from controllers.schedulers.base import FrictionAhead, WeatherNow
+from controllers.vehicle import VehicleParams
 from cosim.errors import CosimError
 from cosim.v2x_config import V2XConfig
 from cosim.v2x_sources import SOURCES, SourceContext
@@ -133,8 +138,15 @@ class EgoV2X:
     subscriber closes it.
     """
 
-    def __init__(self, config: V2XConfig, route, subscriber: BusSubscriber, trust: TrustList) -> None:
+    def __init__(self, config: V2XConfig, route, subscriber: BusSubscriber, trust: TrustList,
+                 vehicle: VehicleParams | None = None) -> None:
         self.config = config
+        own = config.world_model.misbehaviour.own
+        self.evidence = None if vehicle is None or not (own.enabled and config.world_model.misbehaviour.enabled) \
+            else OwnFrictionEvidence(vehicle, nominal_ratio=own.nominal_ratio, mismatch_ratio=own.mismatch_ratio,
+                                     transient_margin=own.transient_margin,
+                                     min_lateral_accel_mps2=own.min_lateral_accel_mps2)
+        self.witnessed_steps = 0  # steps whose own evidence made a claim
         locate = RouteLocator(route)
 
         def distance_to_road(x: float, y: float) -> float:
@@ -150,11 +162,17 @@ class EgoV2X:
         self.subscriber = subscriber
         self.markers_expected = self.markers_received = 0  # lockstep markers: one per step expected
 
-    def step(self, k: int, t_s: float, s_m: float) -> EgoV2XStatus:
+    def step(self, k: int, t_s: float, s_m: float, own: tuple[np.ndarray, float, float] | None = None) -> EgoV2XStatus:
+        """``own``: the ego's (x_k, delta_{k-1}, kappa_{k-1}), its own friction evidence (None: no witness)."""
         try:
             report = self.side.step(k, t_s)
         except V2XError as exc:
             raise CosimError(f"v2x: the ego side failed at t={t_s:.2f} s: {exc}") from None
+        if self.evidence is not None and own is not None:
+            evidence = self.evidence.update(*own)
+            if evidence is not None:
+                self.witnessed_steps += 1
+                self.world.witness(s_m, t_s, evidence.mu_low, evidence.mu_high)
         rejected = len(report.deliveries) - len(report.accepted)  # each delivery is verified once
         markers = self.subscriber.markers_last_step
         self.markers_expected += 1
@@ -189,4 +207,6 @@ class EgoV2X:
         mb = self.world.misbehaviour
         return {"receiver": dict(sorted(self.verifier.counts.items())), "markers": self.marker_totals(),
                 "misbehaviour": {"distrusted": sorted(mb.distrusted), "judged": mb.judged,
-                                 "disagreements": mb.disagreements, "unused": self.world.distrusted_messages}}
+                                 "disagreements": mb.disagreements, "unused": self.world.distrusted_messages,
+                                 "own": {"steps": self.witnessed_steps, "judged": mb.own_judged,
+                                         "contradictions": mb.own_contradictions}}}

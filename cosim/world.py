@@ -59,7 +59,7 @@ def embedded_world(scenario: Scenario, spec: EpisodeSpec, stack: contextlib.Exit
     world_side = WorldSideV2X(cfg, route, road.lane_frictions(), scenario.road.weather, spec.seed, bus.publisher,
                               keys.signers(cfg))
     road.add_step_listener(world_side.step)
-    return World(road, EgoV2X(cfg, route, bus.subscriber, keys.trust_list(cfg)))
+    return World(road, EgoV2X(cfg, route, bus.subscriber, keys.trust_list(cfg), scenario.params()))
 
 
 class RemoteWorld:
@@ -84,4 +84,4 @@ class RemoteWorld:
         except V2XError as exc:
             raise CosimError(f"v2x: the bus did not come up: {exc}") from None
         keys = self.keys if self.keys is not None else Keyring.load(require_key_file(cfg), cfg)
-        return World(road, EgoV2X(cfg, road.route_geometry(), subscriber, keys.trust_list(cfg)))
+        return World(road, EgoV2X(cfg, road.route_geometry(), subscriber, keys.trust_list(cfg), scenario.params()))

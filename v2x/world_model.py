@@ -139,6 +139,7 @@ class WorldModel:
         self.misbehaviour = MisbehaviourDetector(self.config.misbehaviour)
         self.distrusted_messages = 0
         """Accepted messages of a sender found misbehaving, not used."""
+        self._witnessed: dict[tuple[str, int], float] = {}  # (sender, station) -> time of its report last judged
 
     @property
     def last_seen(self) -> dict[str, float]:
@@ -203,12 +204,30 @@ class WorldModel:
             self.misbehaviour.judge(obs.sender, obs.mu, obs.sigma, obs.time_s, peers, self.config.sigma_floor)
         if obs.sender not in self.misbehaviour.distrusted:
             return True
-        for cell in self._bins.values():  # what it said before it was caught goes too
-            for key in [k for k, o in cell.items() if o.sender == obs.sender]:
-                del cell[key]
-        self._weather.pop(obs.sender, None)
+        self._forget(obs.sender)
         self.distrusted_messages += 1
         return False
+
+    def _forget(self, sender: str) -> None:
+        for cell in self._bins.values():  # what it said before it was caught goes too
+            for key in [k for k, o in cell.items() if o.sender == sender]:
+                del cell[key]
+        self._weather.pop(sender, None)
+
+    def witness(self, s_ego_m: float, now_s: float, mu_low: float, mu_high: float) -> None:
+        """The ego's own evidence mu in [mu_low, mu_high] where it is: judge each report of its bin once."""
+        mb = self.misbehaviour
+        cell = self._bins.get(self._bin(s_ego_m))
+        if not cell or not (mb.config.enabled and mb.config.own.enabled):
+            return
+        window = mb.config.peer_window_s
+        for key, o in list(cell.items()):
+            if o.expires_s < now_s or now_s - o.time_s > window or self._witnessed.get(key) == o.time_s:
+                continue
+            self._witnessed[key] = o.time_s
+            mb.judge_own(o.sender, o.mu, o.sigma, mu_low, mu_high, self.config.sigma_floor)
+            if o.sender in mb.distrusted:
+                self._forget(o.sender)
 
     def _s_of(self, x_m: float, y_m: float) -> float | None:
         s_m = self.s_of(x_m, y_m)
