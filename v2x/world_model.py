@@ -189,7 +189,7 @@ class WorldModel:
             if payload.event_length_m > 0.0 and (s0 + payload.event_length_m) % self.config.bin_size_m == 0.0:
                 last -= 1  # an event ending exactly on a bin edge does not cover the next bin
             covered = range(first, min(max(last, first), first + self.config.max_event_bins - 1) + 1)
-            if not self._judge(covered, obs, now_s):
+            if not self._judge(self._inner(covered, s0, s0 + payload.event_length_m), obs, now_s):
                 return False
             for b in covered:
                 self._put(b, (message.sender, payload.station_id), obs)
@@ -207,6 +207,14 @@ class WorldModel:
         self._forget(obs.sender)
         self.distrusted_messages += 1
         return False
+
+    def _inner(self, covered: range, s0_m: float, s1_m: float) -> range:
+        """The bins of ``covered`` wholly inside [s0_m, s1_m]: a partial edge bin holds reports of the
+        surface beside the event, which are not peers of it (all of ``covered`` if none is whole)."""
+        size = self.config.bin_size_m
+        first = covered.start + (s0_m % size != 0.0)
+        stop = covered.stop - (covered.stop - 1 == self._bin(s1_m) and s1_m % size != 0.0)
+        return range(first, stop) if stop > first else covered
 
     def _forget(self, sender: str) -> None:
         for cell in self._bins.values():  # what it said before it was caught goes too
