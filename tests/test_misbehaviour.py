@@ -54,11 +54,15 @@ def test_the_insider_scenario():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["wet_curve", "icy_curve", "rain_onset", "blackout", "spoofed"])
-def test_no_honest_source_is_distrusted_in_the_suite(name):
-    sc = load_scenario(ROOT / f"scenarios/{name}.yaml")
+@pytest.mark.parametrize(("name", "seed"), [("wet_curve", 0), ("icy_curve", 0), ("rain_onset", 0), ("blackout", 0),
+                                          ("blackout", 1), ("spoofed", 0)])
+def test_no_honest_source_is_distrusted_in_the_suite(name, seed):
+    """Neither witness speaks against an honest source (blackout seed 1: the edge bin past the ice)."""
+    sc = load_scenario(ROOT / f"scenarios/{name}.yaml", [f"seed={seed}"])
     res = run_episode(sc, sc.episodes()[0])
-    assert res.error is None and res.summary["v2x"]["misbehaviour"]["distrusted"] == []
+    mb = res.summary["v2x"]["misbehaviour"]
+    assert res.error is None and mb["distrusted"] == []
+    assert mb["own"]["judged"] > 0 and mb["own"]["contradictions"] == 0
 
 
 def _fr(x: float, mu: float, station: int, t: float = 0.0):
