@@ -68,6 +68,7 @@ class OwnFrictionEvidence:
         self.monitor = KalmanResidual(discrete_model(params), residual)
         self._s_inv = self.monitor._gains[-1][0]  # the steady-state innovation precision
         self._accel: deque[float] = deque(maxlen=residual.window_steps)
+        self._ceilings: dict[float, float] = {}  # mu_high by lateral acceleration (bisection once per value)
 
     def reset(self) -> None:
         self.monitor.reset()
@@ -107,7 +108,10 @@ class OwnFrictionEvidence:
         if ratio <= self.nominal_ratio and accel_min >= self.min_accel:
             return FrictionEvidence(accel_min / GRAVITY_MPS2, math.inf)
         if ratio >= self.mismatch_ratio and accel_max >= self.min_accel:
-            high = self.mu_high(accel_max)
+            a_q = math.ceil(accel_max * 1000.0) / 1000.0  # up to 1 mm/s^2: mu_high grows with a, so no lower
+            high = self._ceilings.get(a_q)
+            if high is None:
+                high = self._ceilings[a_q] = self.mu_high(a_q)
             return None if math.isinf(high) else FrictionEvidence(0.0, high)
         return None
 
