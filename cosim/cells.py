@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from controllers.kinds import CONTROLLERS
 from cosim.scenario import Scenario
 
@@ -43,6 +45,18 @@ def _failed_entry(scenario: Scenario, spec, error: str) -> dict[str, Any]:
     return entry
 
 
+def intervention_size(res) -> dict[str, float]:
+    """How far the safety filter moved the SAC command (|δ − δ_SAC| over the steps it ran): mean and max
+    as `filter_intervention_mean_abs` / `_max_abs` [rad]; empty for a controller without the column."""
+    if res.recorded is None or "intervention" not in res.recorded.columns:
+        return {}
+    dev = np.abs(res.recorded.column("intervention"))
+    dev = dev[np.isfinite(dev)]
+    if not len(dev):
+        return {}
+    return {"filter_intervention_mean_abs": float(dev.mean()), "filter_intervention_max_abs": float(dev.max())}
+
+
 def run_cell(cell: Cell, keep_traces: bool = False) -> dict[str, Any]:
     """Run every episode of the cell's scenario; the cell document (metrics per episode).
 
@@ -64,6 +78,7 @@ def run_cell(cell: Cell, keep_traces: bool = False) -> dict[str, Any]:
         entry = episode_entry(cell.scenario, res)
         # every solver failure a controller fell back from (never silent): the MPC's OSQP, the filter's QP
         entry["solver_fallbacks"] = sum(res.counters.get(k, 0) for k in SOLVER_FALLBACKS)
+        entry.update(intervention_size(res))
         entries.append(entry)
         if res.recorded is not None:
             res.recorded.discard()  # a cell keeps metrics (and the first trace's columns in memory), no chunks

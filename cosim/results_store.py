@@ -5,7 +5,8 @@ same for every variant), every varied parameter under its dotted name, `cell_has
 `episode`, the initial state and noise seed, every metric (`rmse_ey`, `max_abs_ey`,
 `mean_abs_delta`, `final_ey`, `diverged`), `solver_fallbacks`, the V2X counts
 (`v2x_accepted`, `v2x_rejected`, `v2x_rejected_<reason>`, `v2x_sent`, `v2x_lost`,
-`v2x_dropped`; null without V2X), `error` (null when the episode ran to the end),
+`v2x_dropped`; null without V2X), for the safety filter its counts `filter_<count>` and
+`filter_intervention_mean_abs` / `_max_abs` (|δ − δ_SAC|, rad; absent without a filter), `error` (null when the episode ran to the end),
 `ok`, and provenance (`git_commit`, `packages`). The per-cell JSON store beside it
 stays what makes a run resumable; this file is rebuilt from it at the end of a run.
 """
@@ -65,10 +66,20 @@ def episode_rows(study, docs: list[dict[str, Any]]) -> list[dict[str, Any]]:
             failed = "error" in e
             row.update({k: (None if failed else e.get(k)) for k in METRICS})
             row["solver_fallbacks"] = None if failed else e.get("solver_fallbacks", 0)
+            row.update(_filter_columns(e, failed))
             row.update(_v2x_columns(e.get("v2x")))
             row.update({"error": e.get("error"), "ok": not failed, **prov})
             rows.append(row)
     return rows
+
+
+def _filter_columns(e: dict[str, Any], failed: bool) -> dict[str, Any]:
+    """The safety filter's per-episode counts (`filter_<count>`) and intervention sizes; none for other kinds."""
+    counts = {k: int(v) for k, v in sorted(e.get("counters", {}).items()) if k.startswith("filter_")}
+    if not counts:
+        return {}
+    sizes = {k: (None if failed else e.get(k)) for k in ("filter_intervention_mean_abs", "filter_intervention_max_abs")}
+    return {**counts, **sizes}
 
 
 def _v2x_columns(v2x: dict[str, Any] | None) -> dict[str, Any]:

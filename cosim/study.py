@@ -18,7 +18,15 @@ sample:                      # n draws, each combined with every grid point
     initial_state.e_psi: {normal: [0.0, 0.05], clip: [-0.1, 0.1]}
     road.mu: {log_uniform: [0.2, 1.0]}
     controller.sac.seed: {choice: [0, 1, 2, 3, 4]}
+heatmap:                     # optional, for a 2-D grid: draw the friction limit on every panel
+  limit: {speed: 15.0, radius: road.net, mu: road.weather.events.0.friction, margin: 0.2}
 ```
+
+`heatmap.limit` draws the curve v²/R = μ g (solid) and v²/R = (1 − margin) μ g (dashed,
+the "holdable with a margin" side is the one with more friction) on the heatmaps.
+Each of `speed` [m/s], `radius` [m] and `mu` is a number or a grid key; at least one is a
+grid key. A grid key for `radius` may hold numbers or SUMO net paths: a net's radius is
+1/max|κ| of the analytic profile (`<net>.profile.json`) the net generator writes beside it.
 
 Draws are made once per study (not per variant or grid point): common random numbers,
 so any two variants are compared on the same points (paired). Parameter `key` is drawn
@@ -102,6 +110,34 @@ class SampleSpec(Params):
     params: dict[str, Distribution] = Field(min_length=1)
 
 
+G_MPS2 = 9.81  # as controllers.tyre and cosim.sumo.netcheck
+
+
+class LimitLine(Params):
+    """The friction limit v²/R = μ g on a heatmap (module docstring): each role a number or a grid key."""
+
+    speed: float | str
+    radius: float | str
+    mu: float | str
+    margin: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.2
+
+    @model_validator(mode="after")
+    def _positive(self) -> LimitLine:
+        for role in ("speed", "radius", "mu"):
+            value = getattr(self, role)
+            if not isinstance(value, str) and not value > 0:
+                raise ValueError(f"{role}: expected a positive number or a grid key, got {value}")
+        return self
+
+    def keys(self) -> dict[str, str]:
+        """role -> grid key, for the roles given as keys."""
+        return {r: v for r in ("speed", "radius", "mu") if isinstance(v := getattr(self, r), str)}
+
+
+class HeatmapSpec(Params):
+    limit: LimitLine | None = None
+
+
 class StudyFile(Params):
     name: Name
     seed: Annotated[int, Field(ge=0)] = 0
@@ -111,6 +147,7 @@ class StudyFile(Params):
     reference: str | None = None
     grid: dict[str, list[Any]] = {}
     sample: SampleSpec | None = None
+    heatmap: HeatmapSpec = HeatmapSpec()
 
     @field_validator("variants")
     @classmethod
@@ -138,6 +175,17 @@ class StudyFile(Params):
         for name, sets in self.variants.items():
             for key in set(sets) & (set(self.grid) | sampled):
                 raise ValueError(f"variants.{name}.{key}: also varied by grid/sample")
+        limit = self.heatmap.limit
+        if limit is not None:
+            if len(self.grid) != 2:
+                raise ValueError("heatmap.limit: expected a 2-D grid (the heatmaps are drawn for two grid keys)")
+            keys = limit.keys()
+            for role, key in keys.items():
+                if key not in self.grid:
+                    raise ValueError(f"heatmap.limit.{role}: expected a number or a grid key {list(self.grid)}, "
+                                     f"got {key!r}")
+            if not keys:
+                raise ValueError("heatmap.limit: expected at least one of speed, radius, mu to be a grid key")
         return self
 
 
@@ -159,19 +207,66 @@ class Study:
     def reference(self) -> str:
         return self.spec.reference or self.variants[0]
 
+    def axis_numbers(self) -> dict[str, dict[Any, float]]:
+        """For `heatmap.limit`: the number of every value of each grid key it uses (a net: its radius)."""
+        limit = self.spec.heatmap.limit
+        if limit is None:
+            return {}
+        out: dict[str, dict[Any, float]] = {}
+        for role, key in limit.keys().items():
+            out[key] = {}
+            for value in self.spec.grid[key]:
+                if role == "radius" and isinstance(value, str):
+                    out[key][value] = net_radius(value, self.path.parent)
+                elif isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0:
+                    out[key][value] = float(value)
+                else:
+                    raise CosimError(f"{self.path}: heatmap.limit.{role}: grid {key} holds {value!r}; expected "
+                                     "positive numbers" + (" or SUMO nets" if role == "radius" else ""))
+        return out
+
+
+def net_radius(net: str, base_dir: Path) -> float:
+    """The tightest radius 1/max|κ| of a generated net, from the `<net>.profile.json` beside it (m)."""
+    from cosim.sumo.paths import candidates
+
+    found = [p for p in candidates(Path(net), base_dir) if p.is_file()]
+    if not found:
+        raise CosimError(f"heatmap.limit.radius: net {net} not found")
+    profile = found[0].with_name(found[0].name.removesuffix(".net.xml") + ".profile.json")
+    if not profile.is_file():
+        raise CosimError(f"heatmap.limit.radius: {net} has no {profile.name} beside it (nets of sumo_nets/build.py "
+                         "have one); give the radius as a number instead")
+    pieces = json.loads(profile.read_text())["pieces"]
+    kappa = max(max(abs(p["kappa0_per_m"]), abs(p["kappa1_per_m"])) for p in pieces)
+    if kappa <= 0:
+        raise CosimError(f"heatmap.limit.radius: {net} is straight (κ = 0 in {profile.name})")
+    return 1.0 / kappa
+
 
 def set_field(data: dict[str, Any], dotted: str, value: Any, where: str) -> None:
-    """data[a][b][c] = value for dotted 'a.b.c' (sections created as needed)."""
+    """data[a][b][c] = value for dotted 'a.b.c' (sections created as needed); a number indexes an existing
+    list of the scenario, e.g. `road.weather.events.0.friction`."""
     parts = dotted.split(".")
     if any(not p for p in parts):
         raise CosimError(f"{where}: expected a dotted scenario field like plant.stiffness_scale, got {dotted!r}")
-    node = data
-    for part in parts[:-1]:
-        child = node.setdefault(part, {})
-        if not isinstance(child, dict):
+    node: Any = data
+    for depth, part in enumerate(parts):
+        last = depth == len(parts) - 1
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise CosimError(f"{where}: {'.'.join(parts[:depth])} is a list of {len(node)}; "
+                                 f"expected an index 0..{len(node) - 1}, got {part!r}")
+            key: Any = int(part)
+        else:
+            key = part
+        if last:
+            node[key] = copy.deepcopy(value)
+            return
+        child = node[key] if isinstance(node, list) else node.setdefault(key, {})
+        if not isinstance(child, (dict, list)):
             raise CosimError(f"{where}: {part!r} of {dotted} is not a section")
         node = child
-    node[parts[-1]] = copy.deepcopy(value)
 
 
 def _read_yaml(path: Path, what: str) -> dict[str, Any]:
@@ -247,6 +342,8 @@ def load_study(path: str | Path) -> Study:
                     raise CosimError(f"{path}: variant {vname} at {json.dumps(point)}: {exc}") from None
                 label = {"scenario": scenario.name, "variant": vname, "point": index, **point}
                 cells.append(Cell(label, _no_outputs(scenario)))
-    blob = json.dumps([spec.model_dump(mode="json"), [cell_hash(c) for c in cells]], sort_keys=True).encode()
+    # what the study computes: the heatmap options draw, they do not change a cell (and leave old hashes)
+    blob = json.dumps([spec.model_dump(mode="json", exclude={"heatmap"}), [cell_hash(c) for c in cells]],
+                      sort_keys=True).encode()
     varied = tuple(dict.fromkeys([*spec.grid, *(spec.sample.params if spec.sample else {})]))
     return Study(path, spec, tuple(cells), varied, hashlib.sha256(blob).hexdigest()[:12])

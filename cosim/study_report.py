@@ -10,7 +10,9 @@ Conventions (the project's, as in `cosim ablate` and `metrics.json`):
   errored) per episode, `v2x_rejected` per delivered V2X message;
 - `paired(m, A - B)`: m under variant A minus m under variant B on the same
   (scenario, point, episode), over the pairs where both ran and converged; A and B may
-  instead be two scenarios of the study, paired on (variant, point, episode).
+  instead be two scenarios of the study, paired on (variant, point, episode);
+  `paired_failed(A - B)`: the same for the failure indicator over every pair (the paired
+  difference in failure rate).
 """
 
 from __future__ import annotations
@@ -126,6 +128,24 @@ def paired(f: Frame, metric: str, a: str, b: str) -> Estimate:
     return paired_difference([sides[0][k] for k in common], [sides[1][k] for k in common])
 
 
+def paired_failed(f: Frame, a: str, b: str) -> Estimate:
+    """Paired difference of the failure indicator (diverged or errored: 1, else 0), a minus b, over every
+    pair of the same draw (as `paired`, but divergent and errored episodes count): the difference in
+    failure rate, with a bootstrap 95 % interval."""
+    dim = contrast(f, a, b)
+    if dim is None:
+        return NONE
+    keys_of = [k for k in ("scenario", "variant", "point", "episode") if k != dim]
+    sides = []
+    for name in (a, b):
+        g = f.where(**{dim: name})
+        fail = ~g.converged
+        keys = zip(*(g[k].tolist() for k in keys_of), strict=True)
+        sides.append(dict(zip(keys, fail.astype(float), strict=True)))
+    common = [k for k in sides[0] if k in sides[1]]
+    return paired_difference([sides[0][k] for k in common], [sides[1][k] for k in common])
+
+
 def group_stats(f: Frame) -> dict[str, Any]:
     out: dict[str, Any] = {"episodes": f.n, "errors": int((~f.ok).sum())}
     out["rates"] = {r: rate(f, r).as_dict() for r in RATES}
@@ -143,6 +163,7 @@ def build_report(f: Frame, reference: str) -> dict[str, Any]:
         for variant in s.values("variant"):
             if variant != reference and reference in s.values("variant"):
                 pairs.append({"scenario": scenario, "a": variant, "b": reference,
+                              "failed": paired_failed(s, variant, reference).as_dict(),
                               **{m: paired(s, m, variant, reference).as_dict() for m in MEANS}})
     return {"reference": reference, "groups": groups, "paired": pairs}
 
@@ -170,10 +191,14 @@ def report_markdown(rep: dict[str, Any], title: str, meta: dict[str, str]) -> st
                      f"{_iv(m['mean_abs_delta'], 5)} |")
     if rep["paired"]:
         lines += ["", f"## Paired differences against `{rep['reference']}` (same draws)", "",
-                  "| scenario | variant − reference | pairs | ΔRMSE(e_y) [m] | Δmax|e_y| [m] | Δmean|δ| [rad] |",
-                  "|---|---|---|---|---|---|"]
+                  "Δfailed: the difference in failure rate over every pair (divergent and errored episodes count); "
+                  "the metric differences over the pairs where both converged.", "",
+                  "| scenario | variant − reference | pairs | Δfailed | converged pairs | ΔRMSE(e_y) [m] | Δmax|e_y| [m] "
+                  "| Δmean|δ| [rad] |",
+                  "|---|---|---|---|---|---|---|---|"]
         for p in rep["paired"]:
-            lines.append(f"| {p['scenario']} | {p['a']} − {p['b']} | {p['rmse_ey']['n']} | {_iv(p['rmse_ey'], 5)} | "
+            lines.append(f"| {p['scenario']} | {p['a']} − {p['b']} | {p['failed']['n']} | "
+                         f"{_iv(p['failed'], pct=True)} | {p['rmse_ey']['n']} | {_iv(p['rmse_ey'], 5)} | "
                          f"{_iv(p['max_abs_ey'], 5)} | {_iv(p['mean_abs_delta'], 6)} |")
     return "\n".join(lines) + "\n"
 
@@ -185,35 +210,142 @@ def write_report(f: Frame, out: Path, title: str, reference: str, meta: dict[str
     return rep
 
 
-def heatmaps(f: Frame, grid: list[str], out: Path, metric: str = "failed") -> list[Path]:
-    """For a 2-D grid: per scenario, one panel per variant of rate(failed) (or mean of `metric`) over the grid."""
+def _label(v: Any) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _extrap(t: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """np.interp with linear extrapolation beyond the ends (xp increasing, at least two points)."""
+    out = np.interp(t, xp, fp)
+    lo, hi = t < xp[0], t > xp[-1]
+    out[lo] = fp[0] + (t[lo] - xp[0]) * (fp[1] - fp[0]) / (xp[1] - xp[0])
+    out[hi] = fp[-1] + (t[hi] - xp[-1]) * (fp[-1] - fp[-2]) / (xp[-1] - xp[-2])
+    return out
+
+
+def limit_curve(limit, axes: tuple[str, str], numbers: dict[str, dict[Any, float]],
+                values: tuple[list[Any], list[Any]], factor: float = 1.0, g: float = 9.81,
+                n: int = 200) -> tuple[np.ndarray, np.ndarray] | None:
+    """The curve v²/R = factor · μ g in the heatmap's index coordinates (x index, y index).
+
+    `limit` gives each role (speed, radius, mu) as a number or one of the two grid `axes`;
+    `numbers[key][value]` is the number of a grid value (a net's radius); `values` are the
+    x and y values in plotted order. Between and beyond the cells the index↔number map is
+    piecewise linear. The role on the y axis is solved for (x: swept); if no role is on the
+    y axis the curve is the vertical line where the x role meets the limit, and if none is on
+    x a horizontal one. None when the curve cannot be placed (fewer than two values on an axis).
+    """
+    role_of = {key: role for role, key in limit.keys().items()}
+    xkey, ykey = axes
+    num = [np.array([numbers[k][v] if k in numbers else float(v) for v in vals], dtype=float)
+           for k, vals in zip(axes, values, strict=True)]
+
+    def solve(role: str, given: dict[str, float]) -> float:
+        v = given.get("speed", limit.speed if not isinstance(limit.speed, str) else None)
+        r = given.get("radius", limit.radius if not isinstance(limit.radius, str) else None)
+        mu = given.get("mu", limit.mu if not isinstance(limit.mu, str) else None)
+        if role == "mu":
+            return v * v / (r * g * factor)
+        if role == "speed":
+            return float(np.sqrt(factor * mu * g * r))
+        return v * v / (factor * mu * g)
+
+    for arr in num:
+        if len(arr) < 2 or np.any(np.diff(arr) <= 0):
+            return None
+    xr, yr = role_of.get(xkey), role_of.get(ykey)
+    ix = np.arange(len(num[0]), dtype=float)
+    iy = np.arange(len(num[1]), dtype=float)
+    if yr is None:  # vertical: the x role's value where the fixed others meet the limit
+        xv = solve(xr, {})
+        xi = float(_extrap(np.array([xv]), num[0], ix)[0])
+        return np.array([xi, xi]), np.array([-0.5, len(iy) - 0.5])
+    t = np.linspace(-0.5, len(ix) - 0.5, n)
+    if xr is None:
+        yv = np.full(n, solve(yr, {}))
+    else:
+        xv = _extrap(t, ix, num[0])
+        ok = xv > 0
+        t, xv = t[ok], xv[ok]
+        yv = np.array([solve(yr, {xr: float(x)}) for x in xv])
+    return t, _extrap(yv, num[1], iy)
+
+
+def heatmaps(f: Frame, grid: list[str], out: Path, metric: str = "failed", limit=None,
+             numbers: dict[str, dict[Any, float]] | None = None, ncols: int = 7) -> list[Path]:
+    """For a 2-D grid: per scenario, one panel per variant of rate(failed) (or mean of `metric`) over the grid.
+
+    Axes are ordered by their numbers (`numbers[key][value]`, e.g. a net's radius, else the value
+    itself); with `limit` (`cosim.study.LimitLine`) every panel shows v²/R = μ g (solid white) and
+    v²/R = (1 − margin) μ g (dashed). Panels wrap after `ncols`; one colour scale for all panels of a figure.
+    """
     from cosim.plots import plt, save
 
     if len(grid) != 2:
         return []
+    numbers = numbers or {}
     xs_key, ys_key = grid
+
+    def order(key: str, vals: list[Any]) -> list[Any]:
+        if key in numbers:
+            return sorted(vals, key=lambda v: numbers[key][v])
+        return sorted(vals)
+
+    def tick(key: str, v: Any) -> str:
+        return f"{numbers[key][v]:g}" if key in numbers and isinstance(v, str) else _label(v)
+
+    def axis_name(key: str) -> str:
+        named = key in numbers and any(isinstance(v, str) for v in numbers[key])
+        return f"{key} (R [m])" if named else key
+
     paths = []
     for scenario in f.values("scenario"):
         s = f.where(scenario=scenario)
         variants = s.values("variant")
-        xs, ys = sorted(s.values(xs_key)), sorted(s.values(ys_key))
-        fig, axes = plt.subplots(1, len(variants), figsize=(3.6 * len(variants), 3.2), squeeze=False)
-        for ax, variant in zip(axes[0], variants, strict=True):
+        xs, ys = order(xs_key, s.values(xs_key)), order(ys_key, s.values(ys_key))
+        zs = []
+        for variant in variants:
             v = s.where(variant=variant)
             z = np.full((len(ys), len(xs)), np.nan)
             for i, yv in enumerate(ys):
                 for j, xv in enumerate(xs):
                     c = v.where(**{xs_key: xv, ys_key: yv})
                     est = rate(c, metric) if metric in RATES else mean(c, metric)
-                    z[i, j] = est.value
-            im = ax.imshow(z, origin="lower", aspect="auto", cmap="viridis")
-            ax.set_xticks(range(len(xs)), [f"{x:g}" if isinstance(x, float) else str(x) for x in xs], fontsize=7)
-            ax.set_yticks(range(len(ys)), [f"{y:g}" if isinstance(y, float) else str(y) for y in ys], fontsize=7)
-            ax.set_xlabel(xs_key, fontsize=8)
-            ax.set_ylabel(ys_key, fontsize=8)
-            ax.set_title(variant, fontsize=9)
+                    z[i, j] = np.nan if est.value is None else est.value
+            zs.append(z)
+        finite = [z[np.isfinite(z)] for z in zs]
+        vmin = min((float(a.min()) for a in finite if a.size), default=0.0)
+        vmax = max((float(a.max()) for a in finite if a.size), default=1.0)
+        if metric in RATES:
+            vmin, vmax = 0.0, 1.0
+        cols = min(ncols, len(variants))
+        rows = -(-len(variants) // cols)
+        fig, axes = plt.subplots(rows, cols, figsize=(3.0 * cols + 1.0, 2.7 * rows + 0.6), squeeze=False)
+        curves = []
+        if limit is not None:
+            for factor, style in ((1.0, "-"), (1.0 - limit.margin, "--")):
+                c = limit_curve(limit, (xs_key, ys_key), numbers, (xs, ys), factor)
+                if c is not None:
+                    curves.append((c, style))
+        for k, ax in enumerate(axes.flat):
+            if k >= len(variants):
+                ax.axis("off")
+                continue
+            im = ax.imshow(zs[k], origin="lower", aspect="auto", cmap="viridis", vmin=vmin, vmax=vmax)
+            for (cx, cy), style in curves:
+                ax.plot(cx, cy, style, color="white", lw=1.4)
+            ax.set_xlim(-0.5, len(xs) - 0.5)
+            ax.set_ylim(-0.5, len(ys) - 0.5)
+            ax.set_xticks(range(len(xs)), [tick(xs_key, x) for x in xs], fontsize=7)
+            ax.set_yticks(range(len(ys)), [tick(ys_key, y) for y in ys], fontsize=7)
+            ax.set_xlabel(axis_name(xs_key), fontsize=7)
+            ax.set_ylabel(axis_name(ys_key), fontsize=7)
+            ax.set_title(variants[k], fontsize=8)
             fig.colorbar(im, ax=ax, fraction=0.046)
-        fig.suptitle(f"{scenario}: {'rate' if metric in RATES else 'mean'}({metric})", fontsize=10)
+        note = ""
+        if curves:
+            note = f"; white: v²/R = μg (solid), = {1 - limit.margin:g} μg (dashed)"
+        fig.suptitle(f"{scenario}: {'rate' if metric in RATES else 'mean'}({metric}){note}", fontsize=10)
         path = out / f"heatmap_{scenario}_{metric}.png"
         save(fig, path)
         paths.append(path)

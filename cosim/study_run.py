@@ -2,7 +2,8 @@
 
 The output folder holds `store/` (the per-cell JSON store that makes the run
 resumable), `episodes.parquet`, `report.md`, `report.json`, `chart.png` and, for a
-2-D grid, `heatmap_<scenario>_<metric>.png`. Everything is derived from the cells, in
+2-D grid, `heatmap_<scenario>_<metric>.png` (one per `--heatmap` metric; with the study's
+`heatmap.limit`, the friction limit drawn on them). Everything is derived from the cells, in
 plan order, so the same study gives the same bytes on any backend and worker count.
 """
 
@@ -33,9 +34,12 @@ def run_study(study: Study, out: Path, workers: int = 2, backend: str = "local",
     from cosim.plots import plot_ablation_chart
     from cosim.study_report import RATES
 
-    if heatmap_metric not in (*RATES, *METRICS):
-        raise CosimError(f"--heatmap: expected a rate {list(RATES)} or a metric {list(METRICS)}, "
-                         f"got {heatmap_metric!r}")
+    wanted = heatmap_metric.split(",")
+    for metric in wanted:
+        if metric not in (*RATES, *METRICS):
+            raise CosimError(f"--heatmap: expected a rate {list(RATES)} or a metric {list(METRICS)} "
+                             f"(or several, comma-separated), got {metric!r}")
+    numbers = study.axis_numbers()
     out.mkdir(parents=True, exist_ok=True)
     batch = run_batch(list(study.cells), out / "store", workers=workers, desc=study.spec.name, backend=backend,
                       address=address, retry_errors=retry_errors)
@@ -46,7 +50,8 @@ def run_study(study: Study, out: Path, workers: int = 2, backend: str = "local",
     frame = Frame.from_table(read_table(out))
     report = write_report(frame, out, study.spec.name, study.reference,
                           {k: meta[k] for k in ("study_hash", "git_commit", "packages")})
-    heatmaps(frame, list(study.spec.grid), out, heatmap_metric)
+    for metric in wanted:
+        heatmaps(frame, list(study.spec.grid), out, metric, study.spec.heatmap.limit, numbers)
     plot_ablation_chart(chart_rows(frame), out / "chart.png")
     return StudyOutcome(batch, frame, report)
 

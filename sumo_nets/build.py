@@ -26,7 +26,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from generate import net_specs, write_sources  # noqa: E402
+from generate import all_specs, write_sources  # noqa: E402
 
 
 def find_netconvert() -> str:
@@ -78,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     write_sources(out_dir)
     netconvert = find_netconvert()
-    for spec in net_specs():
+    for spec in all_specs():
         print(build_net(netconvert, spec.name, out_dir, 2 if spec.sparse else 4))
     return 0
 

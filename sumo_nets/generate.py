@@ -397,10 +397,72 @@ def net_specs() -> tuple[NetSpec, ...]:
     return straight, wet_curve, s_curve, wet_curve_osm, s_curve_osm
 
 
-def write_sources(out_dir: Path) -> list[Path]:
+@dataclass(frozen=True)
+class CurveSpec:
+    """A parametric test curve: a straight approach, one left bend of radius ``radius_m``, a straight exit.
+
+    The bend is its own edge ``curve`` (so a scenario's weather ``surface`` event with
+    ``edges: [curve]`` sets its friction, SUMO keeping friction per lane): ``lead_m`` of
+    straight, a clothoid 0 → 1/R over ``clothoid_m``, an arc of length ``arc_m`` (its angle
+    follows from R), the clothoid back to 0 and ``lead_m`` of straight. ``approach`` and
+    ``exit`` are straight edges of ``approach_m`` and ``exit_m``. No background flows (the
+    stress maps run without traffic); the net is named ``curve_r<R>`` (R in whole metres).
+    """
+
+    radius_m: float
+    arc_m: float = 60.0
+    clothoid_m: float = 30.0
+    lead_m: float = 10.0
+    approach_m: float = 100.0
+    exit_m: float = 300.0
+
+    def __post_init__(self) -> None:
+        if not 10.0 <= self.radius_m <= 5000.0 or self.radius_m != round(self.radius_m):
+            raise ValueError(f"radius_m: expected a whole number of metres in [10, 5000], got {self.radius_m}")
+        for name in ("arc_m", "clothoid_m", "lead_m", "approach_m", "exit_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: expected > 0, got {getattr(self, name)}")
+        if math.degrees(self.arc_m / self.radius_m) + math.degrees(self.clothoid_m / self.radius_m) >= 180.0:
+            raise ValueError(f"arc_m: a bend of {self.arc_m} m at R = {self.radius_m} m turns 180° or more")
+
+    @property
+    def name(self) -> str:
+        """The net's file stem."""
+        return f"curve_r{int(self.radius_m)}"
+
+    @property
+    def curve_s_m(self) -> tuple[float, float]:
+        """Route positions (s0, s1) of the ``curve`` edge."""
+        return self.approach_m, self.approach_m + 2.0 * (self.lead_m + self.clothoid_m) + self.arc_m
+
+    def net(self) -> NetSpec:
+        """The NetSpec of this curve."""
+        k = 1.0 / self.radius_m
+        bend = (Straight(self.lead_m), Clothoid(self.clothoid_m, 0.0, k),
+                Arc(self.radius_m, math.degrees(self.arc_m / self.radius_m)),
+                Clothoid(self.clothoid_m, k, 0.0), Straight(self.lead_m))
+        return NetSpec(self.name, (EdgeSpec("approach", (Straight(self.approach_m),)), EdgeSpec("curve", bend),
+                                   EdgeSpec("exit", (Straight(self.exit_m),))), ())
+
+
+# the stress maps' curves (scenarios/stress/): at 15 m/s they need 5.6 to 1.1 m/s² (μ 0.57 to 0.11)
+STRESS_RADII_M = (40, 60, 90, 120, 200)
+
+
+def stress_specs() -> tuple[NetSpec, ...]:
+    """The ``curve_r<R>`` nets of ``STRESS_RADII_M``."""
+    return tuple(CurveSpec(float(r)).net() for r in STRESS_RADII_M)
+
+
+def all_specs() -> tuple[NetSpec, ...]:
+    """Every net built into this folder: the project's nets and the stress curves."""
+    return net_specs() + stress_specs()
+
+
+def write_sources(out_dir: Path, specs: tuple[NetSpec, ...] | None = None) -> list[Path]:
     """Write every net's XML sources and curvature profile into ``out_dir``; returns the ``*.edg.xml`` paths."""
     written = []
-    for spec in net_specs():
+    for spec in all_specs() if specs is None else specs:
         edges = sample_net(spec)
         files = {
             f"{spec.name}.nod.xml": nodes_xml(spec, edges),
