@@ -1,6 +1,6 @@
 # The stress maps' base scenario (scenarios/stress/README.md): a straight approach and one left
 # bend of radius R (sumo_nets/curve_r<R>, built by sumo_nets/build.py; the bend is the edge
-# `curve`, s = 100-230 m), dry (μ 1.0) except the bend, whose friction the study sets
+# `curve`, s = 100-240 m; the arc s = 140-200 m), dry (μ 1.0) except the bend, whose friction the study sets
 # (road.weather.events.0.friction). The ego starts 40 m before the bend's first clothoid, on
 # the lane centre, and the episode ends 14 s later (past the bend at 12 m/s and up). No
 # traffic: a roadside unit at the bend entrance measures the bend and warns below μ 0.8.

@@ -14,12 +14,13 @@ from tests.sumo.sumo_helpers import NETS, REPO, profile, road
 
 NAMES = ("straight", "wet_curve", "s_curve")
 OSM_NAMES = ("wet_curve_osm", "s_curve_osm")  # sparse, noisy copies (a vertex every 10-30 m, 1 cm)
+STRESS_NAMES = ("curve_r40", "curve_r60", "curve_r90", "curve_r120", "curve_r200")  # the stress maps' bends
 
 
 def test_build_reproduces_committed_files(tmp_path):
     subprocess.run([sys.executable, str(NETS / "build.py"), "--out", str(tmp_path)], check=True, cwd=REPO,
                    capture_output=True)
-    for name in NAMES + OSM_NAMES:
+    for name in NAMES + OSM_NAMES + STRESS_NAMES:
         for suffix in (".nod.xml", ".edg.xml", ".rou.xml", ".flows.rou.xml", ".profile.json", ".net.xml"):
             built, committed = tmp_path / f"{name}{suffix}", NETS / f"{name}{suffix}"
             assert built.read_bytes() == committed.read_bytes(), f"{committed.name} is stale: run sumo_nets/build.py"
@@ -55,3 +56,15 @@ def test_s_curve_side_road_junction_has_a_real_internal_lane():
     with SumoBridge(road("s_curve"), 0.05, 0) as bridge:
         lengths = [span.s1_m - span.s0_m for span in bridge.route.lanes if span.internal]
     assert max(lengths) > 5.0
+
+
+@pytest.mark.parametrize("name", STRESS_NAMES)
+def test_stress_curve_loads_with_its_bend_on_the_curve_edge(name):
+    with SumoBridge(road(name), 0.05, 0) as bridge:
+        route = bridge.route
+    prof = profile(name)
+    assert route.length_m == pytest.approx(prof["length_m"], abs=0.01)
+    assert [span.edge_id for span in route.lanes if not span.internal] == ["approach", "curve", "exit"]
+    arc = next(p for p in prof["pieces"] if p["kind"] == "arc")
+    curve = next(span for span in route.lanes if span.edge_id == "curve")
+    assert curve.s0_m < arc["s0_m"] < arc["s1_m"] < curve.s1_m

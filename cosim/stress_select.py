@@ -1,0 +1,96 @@
+"""The suite's discriminating cases, picked from a stress map's results by a stated rule.
+
+The rule (`scenarios/stress/README.md`, applied by `python scenarios/stress/select.py`):
+
+1. Demand ratio of a grid point: ρ = v² / (R μ g), with v, R, μ from the study's
+   `heatmap.limit` (a number, or the point's grid value; a net's radius from its profile).
+2. Physically holdable with a margin: ρ ≤ 1 − margin (the limit's `margin`, 0.2: the
+   bend needs at most 80 % of the friction).
+3. Discriminating: at least one variant of the study fails there (diverged or errored).
+4. Of the points that are both, keep the `keep` with the lowest ρ (the most clearly
+   holdable); ties by more failing variants, then by the point index (plan order).
+
+Nothing is tuned by hand: the same results give the same picks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from cosim.study import G_MPS2, LimitLine
+from cosim.study_report import Frame
+
+
+@dataclass(frozen=True)
+class Pick:
+    point: int
+    values: dict[str, Any]  # the grid values of the point
+    ratio: float  # v² / (R μ g)
+    failing: tuple[str, ...]  # the variants that failed there (in study order)
+
+
+def demand_ratio(limit: LimitLine, values: dict[str, Any], numbers: dict[str, dict[Any, float]],
+                 g: float = G_MPS2) -> float:
+    """ρ = v² / (R μ g) at a point whose grid values are `values` (`numbers` maps a grid value to its number)."""
+
+    def get(role: str) -> float:
+        given = getattr(limit, role)
+        if not isinstance(given, str):
+            return float(given)
+        value = values[given]
+        return numbers.get(given, {}).get(value, value)
+
+    v, r, mu = get("speed"), get("radius"), get("mu")
+    return v * v / (r * mu * g)
+
+
+def discriminating(f: Frame, limit: LimitLine, grid: list[str], numbers: dict[str, dict[Any, float]],
+                   keep: int = 1) -> list[Pick]:
+    """The rule of the module docstring on one study's episode table."""
+    failed = ~f.converged
+    variants = f.values("variant")
+    candidates = []
+    for point in f.values("point"):
+        rows = f["point"] == point
+        first = int(rows.nonzero()[0][0])
+        values = {k: f[k][first] for k in grid}
+        ratio = demand_ratio(limit, values, numbers)
+        if ratio > 1.0 - limit.margin:
+            continue
+        failing = tuple(v for v in variants if bool((failed & rows & (f["variant"] == v)).any()))
+        if failing:
+            candidates.append(Pick(int(point), values, ratio, failing))
+    candidates.sort(key=lambda p: (p.ratio, -len(p.failing), p.point))
+    return candidates[:keep]
+
+
+def point_scenario(base: dict[str, Any], study_set: dict[str, Any], pick: Pick, name: str) -> dict[str, Any]:
+    """The base scenario of the study with the study's `set` and the pick's grid values: a suite scenario."""
+    import copy
+
+    from cosim.study import set_field
+
+    data = copy.deepcopy(base)
+    data["name"] = name
+    for key, value in {**study_set, **pick.values}.items():
+        set_field(data, key, value, name)
+    return data
+
+
+def family_pairs(f: Frame, family: str, schedulers: list[str], reference: str = "fixed",
+                 points: set[int] | None = None) -> list[dict[str, Any]]:
+    """`<family>/<s>` − `<family>/<reference>` per scheduler s: paired Δfailure rate and ΔRMSE (95 % intervals),
+    over the study's points (or only `points`)."""
+    from cosim.study_report import paired, paired_failed
+
+    g = f if points is None else Frame({k: v[[p in points for p in f["point"]]] for k, v in f.cols.items()})
+    ref = f"{family}/{reference}"
+    out = []
+    for s in schedulers:
+        a = f"{family}/{s}"
+        if s == reference or a not in g.values("variant") or ref not in g.values("variant"):
+            continue
+        out.append({"a": a, "b": ref, "failed": paired_failed(g, a, ref).as_dict(),
+                    "rmse_ey": paired(g, "rmse_ey", a, ref).as_dict()})
+    return out

@@ -1,0 +1,116 @@
+"""The stress maps' summary and the suite's discriminating cases, from the studies' Parquet results.
+
+    python scenarios/stress/stress_report.py [--runs runs/stress] [--keep 1]
+
+For every study file `scenarios/stress/<map>.<plant>.<mpc>.yaml` whose results are in
+`<runs>/<map>.<plant>.<mpc>/episodes.parquet` (`cosim batch ... --out` there): writes
+`scenarios/stress/report.md` (failures and max|e_y| per variant, all points and the
+holdable ones; the filter's interventions; every scheduler against fixed λ, paired) and
+applies the selection rule of `cosim.stress_select` (keep `--keep` points per study),
+writing each pick as `scenarios/stress/suite/<study>-p<point>.yaml` for scenarios/suite.yaml.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parents[1]))
+
+from cosim.results_store import read_table  # noqa: E402
+from cosim.stress_select import demand_ratio, discriminating, family_pairs, point_scenario  # noqa: E402
+from cosim.study import load_study  # noqa: E402
+from cosim.study_report import Frame, _float, _iv  # noqa: E402
+
+SCHEDULERS = ["fixed", "state", "v2x", "residual", "all", "oracle"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=Path, default=HERE.parents[1] / "runs" / "stress")
+    ap.add_argument("--keep", type=int, default=1)
+    args = ap.parse_args(argv)
+    lines = ["# Stress maps: summary", "",
+             "Written by `python scenarios/stress/stress_report.py` from the studies' `episodes.parquet`. "
+             "ρ = v²/(R μ g); holdable: ρ ≤ 1 − margin = 0.8. Failed = diverged (max|e_y| > 1 m) or errored. "
+             "Intervals: Wilson (rates), bootstrap (means, paired differences).", ""]
+    picks_out = []
+    (HERE / "suite").mkdir(exist_ok=True)
+    for path in sorted(HERE.glob("*.*.*.yaml")):
+        study = load_study(path)
+        out = args.runs / path.stem
+        if not (out / "episodes.parquet").is_file():
+            print(f"{path.name}: no results in {out}, skipped")
+            continue
+        f = Frame.from_table(read_table(out))
+        limit, grid, numbers = study.spec.heatmap.limit, list(study.spec.grid), study.axis_numbers()
+        ratio = {}
+        for p in f.values("point"):
+            first = int((f["point"] == p).nonzero()[0][0])
+            ratio[p] = demand_ratio(limit, {k: f[k][first] for k in grid}, numbers)
+        hold = {p for p, r in ratio.items() if r <= 1.0 - limit.margin}
+        lines += [f"## `{study.spec.name}`", "",
+                  f"{len(ratio)} points, {len(hold)} holdable; errors: {int((~f.ok).sum())} episodes.", "",
+                  "| variant | failed (all points) | failed (holdable) | worst max|e_y| holdable [m] "
+                  "| RMSE holdable, converged [m] |", "|---|---|---|---|---|"]
+        for v in f.values("variant"):
+            g = f.where(variant=v)
+            fail = ~g.converged
+            inh = np.array([p in hold for p in g["point"]], dtype=bool)
+            mx = _float(g["max_abs_ey"][g.ok & inh])
+            rm = _float(g["rmse_ey"][g.converged & inh])
+            lines.append(f"| {v} | {int(fail.sum())}/{g.n} | {int((fail & inh).sum())}/{int(inh.sum())} | "
+                         f"{np.nanmax(mx) if len(mx) else float('nan'):.3g} | "
+                         f"{np.mean(rm) if len(rm) else float('nan'):.4f} |")
+        lines += ["", "Paired against fixed λ (same point), Δ = scheduler − fixed:", "",
+                  "| pair | points | Δfailed, all points | ΔRMSE all (converged pairs) [m] | Δfailed, holdable "
+                  "| ΔRMSE holdable [m] |", "|---|---|---|---|---|---|"]
+        for fam in ("hybrid", "filter"):
+            every = family_pairs(f, fam, SCHEDULERS)
+            held = {p["a"]: p for p in family_pairs(f, fam, SCHEDULERS, points=hold)}
+            for p in every:
+                h = held[p["a"]]
+                lines.append(f"| {p['a']} − {p['b']} | {p['failed']['n']} | {_iv(p['failed'], pct=True)} | "
+                             f"{_iv(p['rmse_ey'], 5)} | {_iv(h['failed'], pct=True)} | {_iv(h['rmse_ey'], 5)} |")
+        filt = [v for v in f.values("variant") if v.startswith("filter/")]
+        if filt:
+            lines += ["", "Safety filter: per episode (mean over the points; 280 steps at 15 m/s), "
+                      "`constrained` = steps where the blend would break a constraint and the QP acted:", "",
+                      "| variant | constrained steps | slack active | backup used | mean |δ−δ_SAC| [rad] "
+                      "| max |δ−δ_SAC| [rad] |", "|---|---|---|---|---|---|"]
+            for v in filt:
+                g = f.where(variant=v)
+                c = {k: _float(g[k][g.ok]) for k in ("filter_steps", "filter_constrained", "filter_slack_active",
+                                                      "filter_backup_used", "filter_intervention_mean_abs",
+                                                      "filter_intervention_max_abs")}
+                lines.append(f"| {v} | {np.mean(c['filter_constrained']):.1f} of {np.mean(c['filter_steps']):.0f} | "
+                             f"{np.mean(c['filter_slack_active']):.1f} | {np.mean(c['filter_backup_used']):.1f} | "
+                             f"{np.mean(c['filter_intervention_mean_abs']):.4f} | "
+                             f"{np.max(c['filter_intervention_max_abs']):.3f} |")
+        picks = discriminating(f, limit, grid, numbers, keep=args.keep)
+        base = yaml.safe_load((path.parent / study.spec.scenarios[0]).read_text())
+        lines += ["", "Selection rule (`cosim.stress_select`): " + (", ".join(
+            f"point {p.point} ({', '.join(f'{k}={v}' for k, v in p.values.items())}, ρ = {p.ratio:.3f}; "
+            f"failing: {', '.join(p.failing)})" for p in picks) or "no holdable point where a variant fails"), ""]
+        for p in picks:
+            name = f"stress_{study.spec.name}-p{p.point}"
+            data = point_scenario(base, study.spec.set, p, name)
+            target = HERE / "suite" / f"{name}.yaml"
+            header = (f"# Picked by scenarios/stress/stress_report.py (rule: cosim/stress_select.py) from study "
+                      f"{path.name}, point {p.point}:\n# rho = v^2/(R mu g) = {p.ratio:.3f}; failing there: "
+                      f"{', '.join(p.failing)}.\n")
+            target.write_text(header + yaml.safe_dump(data, sort_keys=False))
+            picks_out.append(target)
+    (HERE / "report.md").write_text("\n".join(lines) + "\n")
+    for t in picks_out:
+        print(t.relative_to(HERE.parent))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,161 @@
+"""Stress maps: the parametric curve nets, list indices in study keys, the heatmap's friction-limit line,
+the paired failure-rate difference and the suite's selection rule (on small doctored frames)."""
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.errors import CosimError
+from cosim.stress_select import demand_ratio, discriminating, family_pairs, point_scenario
+from cosim.study import LimitLine, load_study, net_radius, set_field
+from cosim.study_report import Frame, heatmaps, limit_curve, paired_failed
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "sumo_nets"))
+from generate import STRESS_RADII_M, CurveSpec, profile_json, sample_net, stress_specs  # noqa: E402
+
+
+@pytest.mark.parametrize("radius", [30.0, 60.0, 333.0])
+def test_curve_spec_profile_has_the_radius_and_the_curve_edge(radius):
+    spec = CurveSpec(radius)
+    net = spec.net()
+    prof = json.loads(profile_json(net, sample_net(net)))
+    arcs = [p for p in prof["pieces"] if p["kind"] == "arc"]
+    assert len(arcs) == 1 and arcs[0]["kappa0_per_m"] == pytest.approx(1.0 / radius)
+    assert arcs[0]["s1_m"] - arcs[0]["s0_m"] == pytest.approx(spec.arc_m)
+    curve = next(e for e in prof["edges"] if e["edge_id"] == "curve")
+    assert (curve["s0_m"], curve["s1_m"]) == pytest.approx(spec.curve_s_m)
+    assert net.name == f"curve_r{int(radius)}" and net.flows == ()
+    # the sampled centre line turns through the bend's angle: clothoids (each L/2R) plus the arc
+    pts = sample_net(net)[1].points
+    end_heading = math.atan2(*(pts[-1] - pts[-2])[::-1])
+    assert end_heading == pytest.approx((spec.arc_m + spec.clothoid_m) / radius, abs=1e-3)
+
+
+def test_curve_spec_rejects_bad_radii():
+    for bad in (5.0, 60.5):
+        with pytest.raises(ValueError, match="radius_m"):
+            CurveSpec(bad)
+    with pytest.raises(ValueError, match="180"):
+        CurveSpec(10.0, arc_m=40.0)
+
+
+def test_committed_stress_nets_and_their_radius():
+    assert [s.name for s in stress_specs()] == [f"curve_r{r}" for r in STRESS_RADII_M]
+    for r in STRESS_RADII_M:
+        assert net_radius(f"sumo_nets/curve_r{r}.net.xml", ROOT) == pytest.approx(r)
+    with pytest.raises(CosimError, match="straight"):
+        net_radius("sumo_nets/straight.net.xml", ROOT)
+    with pytest.raises(CosimError, match="not found"):
+        net_radius("sumo_nets/nope.net.xml", ROOT)
+
+
+def test_set_field_indexes_lists():
+    data = {"road": {"weather": {"events": [{"friction": 0.3}, {"friction": 0.5}]}}}
+    set_field(data, "road.weather.events.1.friction", 0.1, "grid")
+    assert data["road"]["weather"]["events"] == [{"friction": 0.3}, {"friction": 0.1}]
+    with pytest.raises(CosimError, match="expected an index 0..1"):
+        set_field(data, "road.weather.events.2.friction", 0.1, "grid")
+    with pytest.raises(CosimError, match="expected an index"):
+        set_field(data, "road.weather.events.x", 0.1, "grid")
+
+
+def _frame(rows):
+    keys = rows[0].keys()
+    return Frame({k: np.array([r[k] for r in rows], dtype=object) for k in keys})
+
+
+def test_limit_curve_lies_where_v2_over_r_is_mu_g():
+    limit = LimitLine(speed=15.0, radius="r", mu="mu", margin=0.2)
+    rs, mus = [40.0, 60.0, 120.0], [0.2, 0.4, 0.6]
+    cx, cy = limit_curve(limit, ("r", "mu"), {}, (rs, mus))
+    for j, r in enumerate(rs):  # at a column centre the curve's y index is the index of μ* = v²/(gR)
+        mu_star = 15.0**2 / (9.81 * r)
+        expected = np.interp(mu_star, mus, range(3)) if mus[0] <= mu_star <= mus[-1] else None
+        y = np.interp(j, cx, cy)
+        if expected is not None:
+            assert y == pytest.approx(expected, abs=2e-2)
+    _, dashed = limit_curve(limit, ("r", "mu"), {}, (rs, mus), factor=0.8)
+    assert np.all(dashed > cy)  # the holdable-with-margin line needs more friction
+    # speed on x, μ on y, a fixed radius: μ* = v²/(gR) rises with v
+    lim2 = LimitLine(speed="v", radius=120.0, mu="mu")
+    cx2, cy2 = limit_curve(lim2, ("v", "mu"), {}, ([12.0, 20.0, 28.0], mus))
+    assert np.all(np.diff(cy2) > 0)
+    # a role on neither axis' sweep: a vertical line where the x role meets the limit
+    lim3 = LimitLine(speed=15.0, radius="r", mu=0.4)
+    vx, vy = limit_curve(lim3, ("r", "other"), {}, (rs, [1.0, 2.0]))
+    assert vx[0] == vx[1] == pytest.approx(np.interp(15.0**2 / (9.81 * 0.4), rs, range(3)))
+
+
+def test_limit_line_validation(tmp_path):
+    nominal = ROOT / "scenarios" / "paper" / "nominal.yaml"
+    text = f"""name: t
+scenarios: [{nominal}]
+variants: {{mpc: {{controller.kind: mpc}}}}
+grid: {{plant.stiffness_scale: [0.8, 1.0], road.mu: [0.5, 1.0]}}
+heatmap: {{limit: {{speed: 15.0, radius: 60.0, mu: LIMIT_MU}}}}
+"""
+    path = tmp_path / "s.yaml"
+    path.write_text(text.replace("LIMIT_MU", "road.mu"))
+    assert load_study(path).axis_numbers() == {"road.mu": {0.5: 0.5, 1.0: 1.0}}
+    path.write_text(text.replace("LIMIT_MU", "road.muu"))
+    with pytest.raises(CosimError, match="heatmap.limit.mu: expected a number or a grid key"):
+        load_study(path)
+    path.write_text(text.replace("LIMIT_MU", "0.5"))
+    with pytest.raises(CosimError, match="at least one"):
+        load_study(path)
+    path.write_text(text.replace("LIMIT_MU", "road.mu").replace("speed: 15.0", "speed: -1.0"))
+    with pytest.raises(CosimError, match="positive"):
+        load_study(path)
+
+
+def _rows():
+    """Two variants on a 2 x 2 (radius, μ) grid at 15 m/s: `b` fails at (60, 0.7), `a` at (60, 0.2)."""
+    rows = []
+    point = 0
+    for r in (60.0, 200.0):
+        for mu in (0.2, 0.7):
+            for v in ("hybrid/fixed", "hybrid/all"):
+                diverged = (v == "hybrid/fixed" and (r, mu) == (60.0, 0.7)) or (v == "hybrid/all" and (r, mu) == (60.0, 0.2))
+                rows.append({"scenario": "s", "variant": v, "point": point, "episode": 0, "r": r, "mu": mu,
+                             "ok": True, "diverged": diverged, "rmse_ey": 5.0 if diverged else 0.01 + 0.001 * point,
+                             "max_abs_ey": 9.0 if diverged else 0.1})
+            point += 1
+    return rows
+
+
+def test_selection_rule_on_a_doctored_frame():
+    f = _frame(_rows())
+    limit = LimitLine(speed=15.0, radius="r", mu="mu", margin=0.2)
+    assert demand_ratio(limit, {"r": 60.0, "mu": 0.7}, {}) == pytest.approx(225 / (60 * 0.7 * 9.81))
+    picks = discriminating(f, limit, ["r", "mu"], {}, keep=5)
+    # (60, 0.2) needs 1.9 μg: not holdable, its failure is physics; (60, 0.7) needs 0.56 μg and one fails there
+    assert [(p.values, p.failing) for p in picks] == [({"r": 60.0, "mu": 0.7}, ("hybrid/fixed",))]
+    assert discriminating(f, LimitLine(speed=15.0, radius="r", mu="mu", margin=0.5), ["r", "mu"], {}) == []
+    # the pick as a suite scenario: the base with the study's set and the point's values
+    base = {"name": "b", "road": {"weather": {"events": [{"friction": 0.3}]}}}
+    sc = point_scenario(base, {"plant.model": "nonlinear"}, picks[0], "n")
+    assert sc["plant"] == {"model": "nonlinear"} and sc["r"] == 60.0 and sc["name"] == "n"
+    assert base["name"] == "b"
+
+
+def test_paired_failure_rate_difference_counts_divergent_pairs():
+    f = _frame(_rows())
+    d = paired_failed(f, "hybrid/all", "hybrid/fixed")
+    assert d.n == 4 and d.value == pytest.approx(0.0)  # one more failure each way
+    d = paired_failed(f.where(r=60.0, mu=0.7), "hybrid/all", "hybrid/fixed")
+    assert (d.n, d.value) == (1, -1.0)
+    pairs = family_pairs(f, "hybrid", ["fixed", "all"], points={2, 3})
+    assert [p["a"] for p in pairs] == ["hybrid/all"] and pairs[0]["failed"]["value"] == 0.0
+    assert pairs[0]["rmse_ey"]["n"] == 2
+
+
+def test_heatmap_with_the_limit_is_written(tmp_path):
+    f = _frame(_rows())
+    limit = LimitLine(speed=15.0, radius="r", mu="mu")
+    paths = heatmaps(f, ["r", "mu"], tmp_path, "failed", limit, {})
+    assert paths == [tmp_path / "heatmap_s_failed.png"] and paths[0].stat().st_size > 5000
