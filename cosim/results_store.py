@@ -6,7 +6,8 @@ same for every variant), every varied parameter under its dotted name, `cell_has
 `mean_abs_delta`, `final_ey`, `diverged`), `solver_fallbacks`, the V2X counts
 (`v2x_accepted`, `v2x_rejected`, `v2x_rejected_<reason>`, `v2x_sent`, `v2x_lost`,
 `v2x_dropped`; null without V2X), for the safety filter its counts `filter_<count>` and
-`filter_intervention_mean_abs` / `_max_abs` (|δ − δ_SAC|, rad; absent without a filter), `error` (null when the episode ran to the end),
+`filter_intervention_mean_abs` / `_max_abs` (|δ − δ_SAC|, rad; absent without a filter),
+`error` (null when the episode ran to the end),
 `ok`, and provenance (`git_commit`, `packages`). The per-cell JSON store beside it
 stays what makes a run resumable; this file is rebuilt from it at the end of a run.
 """

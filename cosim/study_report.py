@@ -193,8 +193,8 @@ def report_markdown(rep: dict[str, Any], title: str, meta: dict[str, str]) -> st
         lines += ["", f"## Paired differences against `{rep['reference']}` (same draws)", "",
                   "Δfailed: the difference in failure rate over every pair (divergent and errored episodes count); "
                   "the metric differences over the pairs where both converged.", "",
-                  "| scenario | variant − reference | pairs | Δfailed | converged pairs | ΔRMSE(e_y) [m] | Δmax|e_y| [m] "
-                  "| Δmean|δ| [rad] |",
+                  "| scenario | variant − reference | pairs | Δfailed | converged pairs | ΔRMSE(e_y) [m] "
+                  "| Δmax|e_y| [m] | Δmean|δ| [rad] |",
                   "|---|---|---|---|---|---|---|---|"]
         for p in rep["paired"]:
             lines.append(f"| {p['scenario']} | {p['a']} − {p['b']} | {p['failed']['n']} | "

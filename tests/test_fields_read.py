@@ -25,7 +25,8 @@ from cosim.scenario import Scenario, validate_scenario
 from v2x.params import Params as V2XParams
 
 ROOT = Path(__file__).resolve().parents[1]
-BUNDLED = sorted(p for p in (ROOT / "scenarios").rglob("*.yaml") if p.name != "suite.yaml" and "ci" not in p.parts)
+BUNDLED = sorted(p for p in (ROOT / "scenarios").rglob("*.yaml") if p.name != "suite.yaml" and "ci" not in p.parts
+                 and "variants" not in yaml.safe_load(p.read_text()))  # a study file (`cosim batch`) is no scenario
 
 # (class, field): why no run here reads it
 ONLY_IN_ANOTHER_MODE = {

@@ -120,7 +120,8 @@ def _rows():
     for r in (60.0, 200.0):
         for mu in (0.2, 0.7):
             for v in ("hybrid/fixed", "hybrid/all"):
-                diverged = (v == "hybrid/fixed" and (r, mu) == (60.0, 0.7)) or (v == "hybrid/all" and (r, mu) == (60.0, 0.2))
+                fails_at = (60.0, 0.7) if v == "hybrid/fixed" else (60.0, 0.2)
+                diverged = (r, mu) == fails_at
                 rows.append({"scenario": "s", "variant": v, "point": point, "episode": 0, "r": r, "mu": mu,
                              "ok": True, "diverged": diverged, "rmse_ey": 5.0 if diverged else 0.01 + 0.001 * point,
                              "max_abs_ey": 9.0 if diverged else 0.1})
