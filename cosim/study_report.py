@@ -320,7 +320,7 @@ def heatmaps(f: Frame, grid: list[str], out: Path, metric: str = "failed", limit
             vmin, vmax = 0.0, 1.0
         cols = min(ncols, len(variants))
         rows = -(-len(variants) // cols)
-        fig, axes = plt.subplots(rows, cols, figsize=(3.0 * cols + 1.0, 2.7 * rows + 0.6), squeeze=False)
+        fig, axes = plt.subplots(rows, cols, figsize=(2.4 * cols + 0.6, 2.1 * rows + 0.5), squeeze=False)
         curves = []
         if limit is not None:
             for factor, style in ((1.0, "-"), (1.0 - limit.margin, "--")):

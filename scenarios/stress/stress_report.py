@@ -79,19 +79,32 @@ def main(argv: list[str] | None = None) -> int:
                              f"{_iv(p['rmse_ey'], 5)} | {_iv(h['failed'], pct=True)} | {_iv(h['rmse_ey'], 5)} |")
         filt = [v for v in f.values("variant") if v.startswith("filter/")]
         if filt:
-            lines += ["", "Safety filter: per episode (mean over the points; 280 steps at 15 m/s), "
+            lines += ["", "Safety filter: per converged episode at the holdable points (mean; max over them), "
                       "`constrained` = steps where the blend would break a constraint and the QP acted:", "",
                       "| variant | constrained steps | slack active | backup used | mean |δ−δ_SAC| [rad] "
                       "| max |δ−δ_SAC| [rad] |", "|---|---|---|---|---|---|"]
             for v in filt:
                 g = f.where(variant=v)
-                c = {k: _float(g[k][g.ok]) for k in ("filter_steps", "filter_constrained", "filter_slack_active",
+                sel = g.converged & np.array([p in hold for p in g["point"]], dtype=bool)
+                if not sel.any():
+                    continue
+                c = {k: _float(g[k][sel]) for k in ("filter_steps", "filter_constrained", "filter_slack_active",
                                                       "filter_backup_used", "filter_intervention_mean_abs",
                                                       "filter_intervention_max_abs")}
                 lines.append(f"| {v} | {np.mean(c['filter_constrained']):.1f} of {np.mean(c['filter_steps']):.0f} | "
                              f"{np.mean(c['filter_slack_active']):.1f} | {np.mean(c['filter_backup_used']):.1f} | "
                              f"{np.mean(c['filter_intervention_mean_abs']):.4f} | "
                              f"{np.max(c['filter_intervention_max_abs']):.3f} |")
+        split = []  # every point where the variants disagree (some fail, some hold), holdable or not
+        for p in sorted(ratio, key=ratio.get):
+            g = f.where(point=p)
+            fails = [v for v in g.values("variant") if (~g.where(variant=v).converged).any()]
+            if 0 < len(fails) < len(g.values("variant")):
+                first = int((f["point"] == p).nonzero()[0][0])
+                where = ", ".join(f"{k}={f[k][first]}" for k in grid)
+                split.append(f"| {p} | {where} | {ratio[p]:.3f} | {', '.join(fails)} |")
+        lines += ["", "Points where the variants disagree (some fail, the others hold):", ""]
+        lines += (["| point | values | ρ | failing |", "|---|---|---|---|", *split] if split else ["none"])
         picks = discriminating(f, limit, grid, numbers, keep=args.keep)
         base = yaml.safe_load((path.parent / study.spec.scenarios[0]).read_text())
         lines += ["", "Selection rule (`cosim.stress_select`): " + (", ".join(
