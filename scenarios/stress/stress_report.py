@@ -40,6 +40,7 @@ def main(argv: list[str] | None = None) -> int:
              "ρ = v²/(R μ g); holdable: ρ ≤ 1 − margin = 0.8. Failed = diverged (max|e_y| > 1 m) or errored. "
              "Intervals: Wilson (rates), bootstrap (means, paired differences).", ""]
     picks_out = []
+    pooled: list[tuple[Frame, set]] = []
     (HERE / "suite").mkdir(exist_ok=True)
     for path in sorted(HERE.glob("*.*.*.yaml")):
         study = load_study(path)
@@ -54,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
             first = int((f["point"] == p).nonzero()[0][0])
             ratio[p] = demand_ratio(limit, {k: f[k][first] for k in grid}, numbers)
         hold = {p for p, r in ratio.items() if r <= 1.0 - limit.margin}
+        pooled.append((Frame({**f.cols, "scenario": np.full(f.n, study.spec.name, dtype=object)}), hold))
         lines += [f"## `{study.spec.name}`", "",
                   f"{len(ratio)} points, {len(hold)} holdable; errors: {int((~f.ok).sum())} episodes.", "",
                   "| variant | failed (all points) | failed (holdable) | worst max|e_y| holdable [m] "
@@ -119,6 +121,24 @@ def main(argv: list[str] | None = None) -> int:
                       f"{', '.join(p.failing)}.\n")
             target.write_text(header + yaml.safe_dump(data, sort_keys=False))
             picks_out.append(target)
+    if pooled:
+        every = Frame({k: np.concatenate([g.cols[k] for g, _ in pooled]) for k in pooled[0][0].cols
+                       if all(k in g.cols for g, _ in pooled)})
+        held = np.concatenate([[p in h for p in g["point"]] for g, h in pooled]).astype(bool)
+        holdf = Frame({k: v[held] for k, v in every.cols.items()})
+        head = ["## Pooled over the studies below", "",
+                f"Every scheduler against fixed λ, paired on (study, point): {len(pooled)} studies; "
+                "Δ = scheduler − fixed.", "",
+                "| pair | pairs | Δfailed, all points | ΔRMSE all (converged pairs) [m] | holdable pairs "
+                "| Δfailed, holdable | ΔRMSE holdable [m] |", "|---|---|---|---|---|---|---|"]
+        for fam in ("hybrid", "filter"):
+            h = {p["a"]: p for p in family_pairs(holdf, fam, SCHEDULERS)}
+            for p in family_pairs(every, fam, SCHEDULERS):
+                q = h[p["a"]]
+                head.append(f"| {p['a']} − {p['b']} | {p['failed']['n']} | {_iv(p['failed'], pct=True)} | "
+                            f"{_iv(p['rmse_ey'], 5)} | {q['failed']['n']} | {_iv(q['failed'], pct=True)} | "
+                            f"{_iv(q['rmse_ey'], 5)} |")
+        lines[4:4] = head + [""]
     (HERE / "report.md").write_text("\n".join(lines) + "\n")
     for t in picks_out:
         print(t.relative_to(HERE.parent))
