@@ -81,22 +81,25 @@ def main(argv: list[str] | None = None) -> int:
                              f"{_iv(p['rmse_ey'], 5)} | {_iv(h['failed'], pct=True)} | {_iv(h['rmse_ey'], 5)} |")
         filt = [v for v in f.values("variant") if v.startswith("filter/")]
         if filt:
-            lines += ["", "Safety filter: per converged episode at the holdable points (mean; max over them), "
+            lines += ["", "Safety filter, per episode (mean; max |δ−δ_SAC| over them): at the holdable points "
+                      "(converged episodes) and at every point (every episode that ran, divergent ones included). "
                       "`constrained` = steps where the blend would break a constraint and the QP acted:", "",
-                      "| variant | constrained steps | slack active | backup used | mean |δ−δ_SAC| [rad] "
-                      "| max |δ−δ_SAC| [rad] |", "|---|---|---|---|---|---|"]
+                      "| variant | points | episodes | constrained steps | slack active | backup used "
+                      "| mean |δ−δ_SAC| [rad] | max |δ−δ_SAC| [rad] |", "|---|---|---|---|---|---|---|---|"]
             for v in filt:
                 g = f.where(variant=v)
-                sel = g.converged & np.array([p in hold for p in g["point"]], dtype=bool)
-                if not sel.any():
-                    continue
-                c = {k: _float(g[k][sel]) for k in ("filter_steps", "filter_constrained", "filter_slack_active",
-                                                      "filter_backup_used", "filter_intervention_mean_abs",
-                                                      "filter_intervention_max_abs")}
-                lines.append(f"| {v} | {np.mean(c['filter_constrained']):.1f} of {np.mean(c['filter_steps']):.0f} | "
-                             f"{np.mean(c['filter_slack_active']):.1f} | {np.mean(c['filter_backup_used']):.1f} | "
-                             f"{np.mean(c['filter_intervention_mean_abs']):.4f} | "
-                             f"{np.max(c['filter_intervention_max_abs']):.3f} |")
+                inh = np.array([p in hold for p in g["point"]], dtype=bool)
+                for label, sel in (("holdable", g.converged & inh), ("all", g.ok)):
+                    if not sel.any():
+                        continue
+                    c = {k: _float(g[k][sel]) for k in (
+                        "filter_steps", "filter_constrained", "filter_slack_active", "filter_backup_used",
+                        "filter_intervention_mean_abs", "filter_intervention_max_abs")}
+                    lines.append(f"| {v} | {label} | {int(sel.sum())} | {np.mean(c['filter_constrained']):.1f} of "
+                                 f"{np.mean(c['filter_steps']):.0f} | {np.mean(c['filter_slack_active']):.1f} | "
+                                 f"{np.mean(c['filter_backup_used']):.1f} | "
+                                 f"{np.mean(c['filter_intervention_mean_abs']):.4f} | "
+                                 f"{np.max(c['filter_intervention_max_abs']):.3f} |")
         split = []  # every point where the variants disagree (some fail, some hold), holdable or not
         for p in sorted(ratio, key=ratio.get):
             g = f.where(point=p)
