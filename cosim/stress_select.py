@@ -10,6 +10,10 @@ The rule (`scenarios/stress/README.md`, applied by `python scenarios/stress/sele
 4. Of the points that are both, keep the `keep` with the lowest ρ (the most clearly
    holdable); ties by more failing variants, then by the point index (plan order).
 
+Near the limit (`near_limit`, a second tier reported apart, never mixed with the first): the
+points with 1 − margin < ρ ≤ 1, i.e. within the friction but inside the margin, where the
+variants disagree (at least one fails and at least one holds), ordered and kept as above.
+
 Nothing is tuned by hand: the same results give the same picks.
 """
 
@@ -94,3 +98,23 @@ def family_pairs(f: Frame, family: str, schedulers: list[str], reference: str = 
         out.append({"a": a, "b": ref, "failed": paired_failed(g, a, ref).as_dict(),
                     "rmse_ey": paired(g, "rmse_ey", a, ref).as_dict()})
     return out
+
+
+def near_limit(f: Frame, limit: LimitLine, grid: list[str], numbers: dict[str, dict[Any, float]],
+               keep: int = 1) -> list[Pick]:
+    """The second tier of the module docstring: 1 − margin < ρ ≤ 1 and the variants disagree."""
+    failed = ~f.converged
+    variants = f.values("variant")
+    candidates = []
+    for point in f.values("point"):
+        rows = f["point"] == point
+        first = int(rows.nonzero()[0][0])
+        values = {k: f[k][first] for k in grid}
+        ratio = demand_ratio(limit, values, numbers)
+        if not 1.0 - limit.margin < ratio <= 1.0:
+            continue
+        failing = tuple(v for v in variants if bool((failed & rows & (f["variant"] == v)).any()))
+        if 0 < len(failing) < len(variants):
+            candidates.append(Pick(int(point), values, ratio, failing))
+    candidates.sort(key=lambda p: (p.ratio, -len(p.failing), p.point))
+    return candidates[:keep]

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cosim.errors import CosimError
-from cosim.stress_select import demand_ratio, discriminating, family_pairs, point_scenario
+from cosim.stress_select import demand_ratio, discriminating, family_pairs, near_limit, point_scenario
 from cosim.study import LimitLine, load_study, net_radius, set_field
 from cosim.study_report import Frame, heatmaps, limit_curve, paired_failed
 
@@ -160,3 +160,20 @@ def test_heatmap_with_the_limit_is_written(tmp_path):
     limit = LimitLine(speed=15.0, radius="r", mu="mu")
     paths = heatmaps(f, ["r", "mu"], tmp_path, "failed", limit, {})
     assert paths == [tmp_path / "heatmap_s_failed.png"] and paths[0].stat().st_size > 5000
+
+
+def test_near_limit_tier_keeps_disagreeing_points_inside_the_friction():
+    rows = []
+    cases = {(60.0, 0.45): ("hybrid/fixed",), (40.0, 0.6): ("hybrid/fixed", "hybrid/all"),
+             (60.0, 0.2): ("hybrid/fixed",), (200.0, 0.7): ()}
+    for point, ((r, mu), fails) in enumerate(cases.items()):  # ρ = 0.85, 0.96, 1.91, 0.16
+        for v in ("hybrid/fixed", "hybrid/all"):
+            rows.append({"scenario": "s", "variant": v, "point": point, "episode": 0, "r": r, "mu": mu, "ok": True,
+                         "diverged": v in fails, "rmse_ey": 0.01, "max_abs_ey": 0.1})
+    f = _frame(rows)
+    limit = LimitLine(speed=15.0, radius="r", mu="mu", margin=0.2)
+    near = near_limit(f, limit, ["r", "mu"], {}, keep=3)
+    # 0.96: both fail (no disagreement); 1.91: beyond the friction; 0.16: nobody fails
+    assert [(p.point, p.failing) for p in near] == [(0, ("hybrid/fixed",))]
+    assert near[0].ratio == pytest.approx(225 / (60 * 0.45 * 9.81))
+    assert discriminating(f, limit, ["r", "mu"], {}, keep=3) == []

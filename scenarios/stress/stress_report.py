@@ -6,7 +6,7 @@ For every study file `scenarios/stress/<map>.<plant>.<mpc>.yaml` whose results a
 `<runs>/<map>.<plant>.<mpc>/episodes.parquet` (`cosim batch ... --out` there): writes
 `scenarios/stress/report.md` (failures and max|e_y| per variant, all points and the
 holdable ones; the filter's interventions; every scheduler against fixed λ, paired) and
-applies the selection rule of `cosim.stress_select` (keep `--keep` points per study),
+applies the selection rule of `cosim.stress_select` (both tiers; `--keep` points per study and tier),
 writing each pick as `scenarios/stress/suite/<study>-p<point>.yaml` for scenarios/suite.yaml.
 """
 
@@ -23,7 +23,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))
 
 from cosim.results_store import read_table  # noqa: E402
-from cosim.stress_select import demand_ratio, discriminating, family_pairs, point_scenario  # noqa: E402
+from cosim.stress_select import demand_ratio, discriminating, family_pairs, near_limit, point_scenario  # noqa: E402
 from cosim.study import load_study  # noqa: E402
 from cosim.study_report import Frame, _float, _iv  # noqa: E402
 
@@ -42,6 +42,8 @@ def main(argv: list[str] | None = None) -> int:
     picks_out = []
     pooled: list[tuple[Frame, set]] = []
     (HERE / "suite").mkdir(exist_ok=True)
+    for old in (HERE / "suite").glob("stress_*.yaml"):  # the picks are the rule's output: none survive a rerun
+        old.unlink()
     for path in sorted(HERE.glob("*.*.*.yaml")):
         study = load_study(path)
         out = args.runs / path.stem
@@ -111,19 +113,26 @@ def main(argv: list[str] | None = None) -> int:
         lines += ["", "Points where the variants disagree (some fail, the others hold):", ""]
         lines += (["| point | values | ρ | failing |", "|---|---|---|---|", *split] if split else ["none"])
         picks = discriminating(f, limit, grid, numbers, keep=args.keep)
+        near = near_limit(f, limit, grid, numbers, keep=args.keep)
         base = yaml.safe_load((path.parent / study.spec.scenarios[0]).read_text())
-        lines += ["", "Selection rule (`cosim.stress_select`): " + (", ".join(
-            f"point {p.point} ({', '.join(f'{k}={v}' for k, v in p.values.items())}, ρ = {p.ratio:.3f}; "
-            f"failing: {', '.join(p.failing)})" for p in picks) or "no holdable point where a variant fails"), ""]
-        for p in picks:
-            name = f"stress_{study.spec.name}-p{p.point}"
-            data = point_scenario(base, study.spec.set, p, name)
-            target = HERE / "suite" / f"{name}.yaml"
-            header = (f"# Picked by scenarios/stress/stress_report.py (rule: cosim/stress_select.py) from study "
-                      f"{path.name}, point {p.point}:\n# rho = v^2/(R mu g) = {p.ratio:.3f}; failing there: "
-                      f"{', '.join(p.failing)}.\n")
-            target.write_text(header + yaml.safe_dump(data, sort_keys=False))
-            picks_out.append(target)
+
+        def said(ps):
+            return ", ".join(f"point {p.point} ({', '.join(f'{k}={v}' for k, v in p.values.items())}, "
+                             f"ρ = {p.ratio:.3f}; failing: {', '.join(p.failing)})" for p in ps)
+
+        lines += ["", "Selection rule, tier 1 (holdable, ρ ≤ 0.8, a variant fails): "
+                  + (said(picks) or "none"),
+                  "", "Tier 2 (near the limit, 0.8 < ρ ≤ 1, the variants disagree): " + (said(near) or "none"), ""]
+        for tier, ps in (("", picks), ("near-", near)):
+            for p in ps:
+                name = f"stress_{tier}{study.spec.name}-p{p.point}"
+                data = point_scenario(base, study.spec.set, p, name)
+                target = HERE / "suite" / f"{name}.yaml"
+                header = (f"# Picked by scenarios/stress/stress_report.py (rule: cosim/stress_select.py, tier "
+                          f"{2 if tier else 1}) from study {path.name}, point {p.point}:\n# rho = v^2/(R mu g) = "
+                          f"{p.ratio:.3f}; failing there: {', '.join(p.failing)}.\n")
+                target.write_text(header + yaml.safe_dump(data, sort_keys=False, allow_unicode=True))
+                picks_out.append(target)
     if pooled:
         every = Frame({k: np.concatenate([g.cols[k] for g, _ in pooled]) for k in pooled[0][0].cols
                        if all(k in g.cols for g, _ in pooled)})
