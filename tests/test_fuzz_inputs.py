@@ -15,7 +15,8 @@ from hypothesis import strategies as st
 from cosim.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-BUNDLED = sorted(p for p in (ROOT / "scenarios").rglob("*.yaml") if p.name != "suite.yaml" and "ci" not in p.parts)
+BUNDLED = sorted(p for p in (ROOT / "scenarios").rglob("*.yaml") if p.name != "suite.yaml" and "ci" not in p.parts
+                 and "variants" not in yaml.safe_load(p.read_text()))  # a study file (`cosim batch`) is no scenario
 SHORT = ["--set", "duration_s=null", "--set", "steps=3", "--set", "repeats=1"]
 
 NASTY = [".nan", ".inf", "-.inf", "1e308", "-1e308", "-1", "0", "1e-300", "true", "null", "[]", "{}", "'x'",

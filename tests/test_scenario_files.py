@@ -3,13 +3,16 @@
 from pathlib import Path
 
 import pytest
+import yaml
 
 from cosim.ablate import suite_files
 from cosim.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
-# scenarios/ci/ holds a study and its gates, not scenarios (tests/test_gates.py loads them)
-FILES = sorted(p for p in SCENARIOS.rglob("*.yaml") if p.name != "suite.yaml" and p.parent.name != "ci")
+# scenarios/ci/ holds a study and its gates, not scenarios (tests/test_gates.py loads them); a study file
+# (`cosim batch`, top-level `variants`) is no scenario either (tests/test_stress_maps.py loads the stress ones)
+FILES = sorted(p for p in SCENARIOS.rglob("*.yaml") if p.name != "suite.yaml" and p.parent.name != "ci"
+               and "variants" not in yaml.safe_load(p.read_text()))
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: str(p.relative_to(SCENARIOS)))

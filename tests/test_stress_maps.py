@@ -177,3 +177,14 @@ def test_near_limit_tier_keeps_disagreeing_points_inside_the_friction():
     assert [(p.point, p.failing) for p in near] == [(0, ("hybrid/fixed",))]
     assert near[0].ratio == pytest.approx(225 / (60 * 0.45 * 9.81))
     assert discriminating(f, limit, ["r", "mu"], {}, keep=3) == []
+
+
+def test_the_stress_study_files_load_with_their_limit():
+    files = sorted((ROOT / "scenarios" / "stress").glob("*.*.*.yaml"))
+    assert len(files) == 8
+    for path in files:
+        study = load_study(path)
+        assert len(study.cells) == 25 * 14 and study.spec.heatmap.limit is not None
+        numbers = study.axis_numbers()
+        if "road.net" in numbers:
+            assert sorted(numbers["road.net"].values()) == [float(r) for r in STRESS_RADII_M]
