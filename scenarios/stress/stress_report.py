@@ -7,7 +7,8 @@ For every study file `scenarios/stress/<map>.<plant>.<mpc>.yaml` whose results a
 `scenarios/stress/report.md` (failures and max|e_y| per variant, all points and the
 holdable ones; the filter's interventions; every scheduler against fixed λ, paired) and
 applies the selection rule of `cosim.stress_select` (both tiers; `--keep` points per study and tier),
-writing each pick as `scenarios/stress/suite/<study>-p<point>.yaml` for scenarios/suite.yaml.
+writing each pick as `scenarios/stress/suite/<study>-p<point>.yaml` for scenarios/suite.yaml, and
+copies the studies' heatmaps here as `heatmap_<study>_<metric>.png` (64-colour palette PNGs).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from PIL import Image
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))
@@ -51,6 +53,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{path.name}: no results in {out}, skipped")
             continue
         f = Frame.from_table(read_table(out))
+        for png in sorted(out.glob("heatmap_*.png")):  # committed beside the study, as 64-colour palette PNGs
+            metric = png.stem.rsplit("_", 1)[-1] if png.stem.endswith("failed") else "max_abs_ey"
+            Image.open(png).convert("RGB").quantize(64).save(HERE / f"heatmap_{path.stem}_{metric}.png",
+                                                             optimize=True)
         limit, grid, numbers = study.spec.heatmap.limit, list(study.spec.grid), study.axis_numbers()
         ratio = {}
         for p in f.values("point"):
