@@ -188,3 +188,24 @@ def test_the_stress_study_files_load_with_their_limit():
         numbers = study.axis_numbers()
         if "road.net" in numbers:
             assert sorted(numbers["road.net"].values()) == [float(r) for r in STRESS_RADII_M]
+
+
+def test_batch_draws_several_heatmaps_with_the_limit_and_reports_the_failure_difference(tmp_path):
+    from cosim.cli import main
+
+    nominal = ROOT / "scenarios" / "paper" / "nominal.yaml"
+    study = tmp_path / "s.yaml"
+    study.write_text(f"""name: t
+scenarios: [{nominal}]
+set: {{steps: 10}}
+variants: {{mpc: {{controller.kind: mpc}}, pid: {{controller.kind: pid}}}}
+reference: mpc
+grid: {{vehicle.vx_mps: [10.0, 20.0], road.mu: [0.5, 1.0]}}
+heatmap: {{limit: {{speed: vehicle.vx_mps, radius: 60.0, mu: road.mu}}}}
+""")
+    out = tmp_path / "out"
+    assert main(["batch", str(study), "--out", str(out), "--workers", "1", "--heatmap", "failed,max_abs_ey"]) == 0
+    for metric in ("failed", "max_abs_ey"):
+        assert (out / f"heatmap_nominal_{metric}.png").stat().st_size > 5000
+    report = (out / "report.md").read_text()
+    assert "| Δfailed |" in report and "| nominal | pid − mpc | 4 | 0.0 [0.0, 0.0] % |" in report
