@@ -9,8 +9,10 @@ scenarios:
   - blackout.yaml
   - spoofed.yaml
   - insider.yaml
-  # the stress maps' discriminating cases (scenarios/stress/README.md): written by the selection rule
-  # of scenarios/stress/stress_report.py; tier 1 (holdable with a 20 % margin) found none, these are
-  # tier 2 (within the friction, inside the margin: rho = 0.951), the same point with the MPC adapted and not
+  # the stress maps' discriminating cases (scenarios/stress/README.md), written by the selection rule of
+  # scenarios/stress/stress_report.py: tier 1 (holdable with a 20 % margin, a variant fails) first, then
+  # tier 2 (0.8 < rho <= 1, the variants disagree)
+  - stress/suite/stress_speed_mu_high-linear-plain-p14.yaml
+  - stress/suite/stress_near-speed_mu_high-linear-plain-p12.yaml
   - stress/suite/stress_near-speed_mu-linear-adapted-p24.yaml
   - stress/suite/stress_near-speed_mu-linear-plain-p24.yaml

@@ -181,7 +181,7 @@ def test_near_limit_tier_keeps_disagreeing_points_inside_the_friction():
 
 def test_the_stress_study_files_load_with_their_limit():
     files = sorted((ROOT / "scenarios" / "stress").glob("*.*.*.yaml"))
-    assert len(files) == 8
+    assert len(files) == 10
     for path in files:
         study = load_study(path)
         assert len(study.cells) == 25 * 14 and study.spec.heatmap.limit is not None
