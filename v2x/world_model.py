@@ -258,19 +258,42 @@ class WorldModel:
         return mu, sigma, age, len(fresh), tuple(sorted({o.sender for o in fresh}))
 
     def friction_ahead(self, s_ego_m: float, preview_m: float, now_s: float) -> FrictionEstimate | None:
-        """Lowest fused friction over bins meeting ``[s_ego_m, s_ego_m + preview_m]``; ``None`` without fresh data."""
-        best: FrictionEstimate | None = None
+        """Lowest fused friction over bins meeting ``[s_ego_m, s_ego_m + preview_m]``; ``None`` without fresh data.
+
+        Called every step over ~15 bins: each bin's fused mu is computed as in :meth:`_fuse` (the same
+        operations in the same order, so the same floats), the rest only for the bin that wins.
+        """
+        best = None
+        best_mu = 0.0
+        bins, floor, q2, inf = self._bins, self.config.sigma_floor, self.config.mu_drift_per_sqrt_s**2, math.inf
         for b in range(self._bin(s_ego_m), self._bin(s_ego_m + max(preview_m, 0.0)) + 1):
-            cell = self._bins.get(b)
+            cell = bins.get(b)
             if not cell:
                 continue
-            mu, sigma, age, n, senders = self._fuse(cell, now_s)
-            if n == 0 or (best is not None and mu >= best.mu):
+            fresh = [o for o in cell.values() if o.expires_s >= now_s]
+            if not fresh:
                 continue
-            s_m = b * self.config.bin_size_m
-            best = FrictionEstimate(mu, sigma, confidence_from_sigma(sigma), max(age, 0.0), s_m,
-                                    max(s_m - s_ego_m, 0.0), n, senders)
-        return best
+            # max(a, b) is `b if b > a else a`: written out, it is the same value (NaN included)
+            weights = [0.0 if o.sigma == inf else
+                       1.0 / ((floor if floor > o.sigma else o.sigma) ** 2
+                              + q2 * (0.0 if 0.0 > (dt := now_s - o.time_s) else dt))
+                       for o in fresh]
+            total = sum(weights)
+            if total > 0.0:
+                mu = sum([w * o.mu for w, o in zip(weights, fresh, strict=True)]) / total
+            else:
+                mu = sum([o.mu for o in fresh]) / len(fresh)
+            if best is not None and mu >= best_mu:
+                continue
+            best, best_mu = (b, fresh, total), mu
+        if best is None:
+            return None
+        b, fresh, total = best
+        sigma = 1.0 / math.sqrt(total) if total > 0.0 else inf
+        age = now_s - max(o.time_s for o in fresh)
+        s_m = b * self.config.bin_size_m
+        return FrictionEstimate(best_mu, sigma, confidence_from_sigma(sigma), max(age, 0.0), s_m,
+                                max(s_m - s_ego_m, 0.0), len(fresh), tuple(sorted({o.sender for o in fresh})))
 
     def weather(self, now_s: float) -> WeatherInfo | None:
         """Newest weather broadcast still valid at ``now_s`` (ties broken by sender name)."""

@@ -1,0 +1,92 @@
+"""CPU time and wall rate per step of wet_curve (V2X on, hybrid), embedded and split, on one core.
+
+CPU per step is marginal: (CPU of a long episode - CPU of a short one) / (difference in steps),
+so start-up (SUMO, Zenoh sessions, the world process's imports) cancels out. Embedded: this
+process's `process_time` (Zenoh's runtime threads included). Split: this process plus the world
+process (`getrusage(RUSAGE_CHILDREN)` once it has exited). The wall rate is the step loop's own
+(`EpisodeResult.loop_s`) of the long episode. Each figure is the median of `--repeats`, and the
+V2X-off embedded run is measured in the same process as the baseline.
+Run: `python benchmarks/step_cpu.py [--repeats 5] [--modes off,embedded,split]`; compare two trees
+by running it with each on PYTHONPATH, interleaved.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from cosim.episode import run_episode
+from cosim.scenario import load_scenario
+from cosim.split import spawn_world
+from cosim.world import RemoteWorld, embedded_world
+from v2x.affinity import one_core
+from v2x.sessions import open_session
+
+SCENARIO = "scenarios/wet_curve.yaml"
+LONG, SHORT = 2000, 200
+
+
+def _children_cpu() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def episode(steps: int, mode: str, cpu: int | None, keys: Path) -> tuple[float, float]:
+    """(CPU seconds of both processes, loop wall seconds) of one episode of ``steps`` steps."""
+    overrides = ["controller.kind=hybrid", f"steps={steps}", "duration_s=null", f"v2x.keys={keys}"]
+    if mode == "off":
+        overrides.append("v2x.enabled=false")
+    scenario = load_scenario(SCENARIO, overrides)
+    if mode != "split":
+        c0 = time.process_time()
+        res = run_episode(scenario, scenario.episodes()[0], embedded_world)
+        assert res.error is None, res.error
+        return time.process_time() - c0, res.loop_s
+    k0 = _children_cpu()
+    proc, endpoint = spawn_world(SCENARIO, overrides, cpu=cpu)
+    c0 = time.process_time()
+    session = open_session(connect=[endpoint])
+    try:
+        res = run_episode(scenario, scenario.episodes()[0], RemoteWorld(session))
+    finally:
+        session.close()
+        proc.wait(timeout=30)
+    own = time.process_time() - c0
+    assert res.error is None, res.error
+    return own + _children_cpu() - k0, res.loop_s
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--modes", default="off,embedded,split")
+    args = parser.parse_args()
+    modes = args.modes.split(",")
+    from cosim.v2x_keys import Keyring
+
+    keys = Path(tempfile.mkdtemp(prefix="cosim-keys-")) / "keys.json"
+    Keyring.generate(load_scenario(SCENARIO).v2x).save(keys)
+    cpu_us: dict[str, list[float]] = {m: [] for m in modes}
+    rate: dict[str, list[float]] = {m: [] for m in modes}
+    with one_core() as cpu:
+        for m in modes:  # warm-up: first SUMO start, imports, first episode's caches
+            episode(SHORT, m, cpu, keys)
+        for _ in range(args.repeats):
+            for m in modes:
+                c_long, wall = episode(LONG, m, cpu, keys)
+                c_short, _ = episode(SHORT, m, cpu, keys)
+                cpu_us[m].append((c_long - c_short) / (LONG - SHORT) * 1e6)
+                rate[m].append(LONG / wall)
+    print(f"wet_curve, hybrid, one core (CPU {cpu}), median of {args.repeats}:")
+    for m in modes:
+        c, r = statistics.median(cpu_us[m]), statistics.median(rate[m])
+        print(f"  {m:<9} CPU {c:7.1f} us/step (min {min(cpu_us[m]):6.1f})  -> {1e6 / c:6.0f} steps/s of CPU;"
+              f"  wall {r:6.0f} steps/s (best {max(rate[m]):6.0f})")
+
+
+if __name__ == "__main__":
+    main()
