@@ -14,6 +14,7 @@ Which process holds which side, and who opens and closes the bus, is `cosim.worl
 from __future__ import annotations
 
 import math
+from bisect import bisect_left, bisect_right
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -52,6 +53,10 @@ class WorldSideV2X:
         self.config, self.weather = config, weather
         self._profiles = [(span, self.weather.profile(span.edge_id, (span.s0_m, span.s1_m)))
                           for span in route.lanes if not span.internal]  # compiled once: read every step
+        # the spans in route order: those meeting [s, s + radius] are one slice, found by bisection
+        s0s, s1s = [span.s0_m for span, _ in self._profiles], [span.s1_m for span, _ in self._profiles]
+        ordered = all(a <= b for a, b in zip(s0s, s0s[1:])) and all(a <= b for a, b in zip(s1s, s1s[1:]))
+        self._span_bounds = (s0s, s1s) if ordered else None
         context = SourceContext(route, lane_frictions, self.weather_state, seed)
         self.sources = [source for kind in SOURCES.values() for source in kind.build(config, context)]
         self.side = PublisherSide(signers, ChannelModel(config.channel, seed), publisher)
@@ -59,8 +64,12 @@ class WorldSideV2X:
 
     def weather_state(self, t_s: float, s_m: float) -> WeatherState:
         worst, rain = SurfaceState.DRY, 0.0  # the states are ordered by slipperiness
-        for span, profile in self._profiles:
-            if span.s1_m < s_m or span.s0_m > s_m + self.config.weather_radius_m:
+        profiles, end_m = self._profiles, s_m + self.config.weather_radius_m
+        if self._span_bounds is not None:  # the slice with s1 >= s_m and s0 <= end_m, in the same order
+            s0s, s1s = self._span_bounds
+            profiles = profiles[bisect_left(s1s, s_m):bisect_right(s0s, end_m)]
+        for span, profile in profiles:
+            if span.s1_m < s_m or span.s0_m > end_m:
                 continue
             cond = profile.conditions_at(t_s)
             rain = max(rain, cond.rain_mm_h)

@@ -228,14 +228,25 @@ class VehicleReporter:
         self.config = config
         self.seed = seed
         self._schedules: dict[str, RateSchedule] = {}
+        # vehicle id -> (equipped, station id): two SHA-256 per vehicle once, not per vehicle and step
+        self._ids: dict[str, tuple[bool, int]] = {}
+
+    def _identity(self, vehicle_id: str) -> tuple[bool, int]:
+        hit = self._ids.get(vehicle_id)
+        if hit is None:
+            if len(self._ids) >= 2 * self.config.max_vehicles:  # a bound; the values are pure functions of the id
+                self._ids.clear()
+            equipped = _unit_hash(self.seed, self.config.name, vehicle_id, "equipped") < self.config.equipped_share
+            hit = self._ids[vehicle_id] = (equipped, station_id_for(self.seed, self.config.name, vehicle_id))
+        return hit
 
     def is_equipped(self, vehicle_id: str) -> bool:
         """Deterministic in (seed, source name, vehicle id); the expected share is ``equipped_share``."""
-        return _unit_hash(self.seed, self.config.name, vehicle_id, "equipped") < self.config.equipped_share
+        return self._identity(vehicle_id)[0]
 
     def station_id(self, vehicle_id: str) -> int:
         """The vehicle's station id (stable hash)."""
-        return station_id_for(self.seed, self.config.name, vehicle_id)
+        return self._identity(vehicle_id)[1]
 
     def due(self, t_s: float, vehicles: Sequence[VehicleObservation]) -> list[Outgoing]:
         """Reports due at ``t_s``, in vehicle-id order; vehicles absent from ``vehicles`` are forgotten."""
