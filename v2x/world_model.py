@@ -105,13 +105,14 @@ class WeatherInfo:
     age_s: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class _Obs:
     mu: float
     sigma: float
     time_s: float
     expires_s: float
     sender: str
+    var: float = math.nan  # max(sigma, sigma_floor)**2, set by the world model (fusion reads it every step)
 
 
 class WorldModel:
@@ -171,7 +172,8 @@ class WorldModel:
                 self.unmapped += 1
                 return False
             obs = _Obs(payload.mu, payload.mu_sigma, payload.generation_time_s,
-                       payload.generation_time_s + self.config.friction_report_max_age_s, message.sender)
+                       payload.generation_time_s + self.config.friction_report_max_age_s, message.sender,
+                       self._var(payload.mu_sigma))
             if not self._judge(range(self._bin(s_m), self._bin(s_m) + 1), obs, now_s):
                 return False
             self._put(self._bin(s_m), (message.sender, payload.station_id), obs)
@@ -181,8 +183,9 @@ class WorldModel:
             if s0 is None:
                 self.unmapped += 1
                 return False
-            obs = _Obs(payload.mu_estimate, sigma_from_confidence(payload.mu_confidence), payload.reference_time_s,
-                       payload.detection_time_s + payload.validity_duration_s, message.sender)
+            sigma = sigma_from_confidence(payload.mu_confidence)
+            obs = _Obs(payload.mu_estimate, sigma, payload.reference_time_s,
+                       payload.detection_time_s + payload.validity_duration_s, message.sender, self._var(sigma))
             first = self._bin(s0)
             last = self._bin(s0 + payload.event_length_m)
             if payload.event_length_m > 0.0 and (s0 + payload.event_length_m) % self.config.bin_size_m == 0.0:
@@ -213,6 +216,9 @@ class WorldModel:
     def _s_of(self, x_m: float, y_m: float) -> float | None:
         s_m = self.s_of(x_m, y_m)
         return None if s_m is None or not math.isfinite(s_m) else float(s_m)
+
+    def _var(self, sigma: float) -> float:
+        return max(sigma, self.config.sigma_floor) ** 2
 
     def _bin(self, s_m: float) -> int:
         return math.floor(s_m / self.config.bin_size_m)
@@ -265,22 +271,27 @@ class WorldModel:
         """
         best = None
         best_mu = 0.0
-        bins, floor, q2, inf = self._bins, self.config.sigma_floor, self.config.mu_drift_per_sqrt_s**2, math.inf
+        bins, q2, inf = self._bins, self.config.mu_drift_per_sqrt_s**2, math.inf
         for b in range(self._bin(s_ego_m), self._bin(s_ego_m + max(preview_m, 0.0)) + 1):
             cell = bins.get(b)
             if not cell:
                 continue
-            fresh = [o for o in cell.values() if o.expires_s >= now_s]
+            fresh, weights, terms = [], [], []  # one pass; the sums below run over the same lists as _fuse's
+            for o in cell.values():
+                if o.expires_s >= now_s:
+                    fresh.append(o)
+                    if o.sigma == inf:
+                        w = 0.0
+                    else:  # o.var is _fuse's max(sigma, floor)**2; max(dt, 0.0) is `0.0 if 0.0 > dt else dt`
+                        dt = now_s - o.time_s
+                        w = 1.0 / (o.var + q2 * (0.0 if 0.0 > dt else dt))
+                    weights.append(w)
+                    terms.append(w * o.mu)
             if not fresh:
                 continue
-            # max(a, b) is `b if b > a else a`: written out, it is the same value (NaN included)
-            weights = [0.0 if o.sigma == inf else
-                       1.0 / ((floor if floor > o.sigma else o.sigma) ** 2
-                              + q2 * (0.0 if 0.0 > (dt := now_s - o.time_s) else dt))
-                       for o in fresh]
             total = sum(weights)
             if total > 0.0:
-                mu = sum([w * o.mu for w, o in zip(weights, fresh, strict=True)]) / total
+                mu = sum(terms) / total
             else:
                 mu = sum([o.mu for o in fresh]) / len(fresh)
             if best is not None and mu >= best_mu:
