@@ -51,7 +51,7 @@ def embedded_world(scenario: Scenario, spec: EpisodeSpec, stack: contextlib.Exit
         return World(road, None)
     bus_config = cfg.bus.model_copy(update={"run_id": scenario.run_id(spec)})
     try:
-        bus = stack.enter_context(EmbeddedBus(bus_config, source_kinds(cfg)))
+        bus = stack.enter_context(EmbeddedBus(bus_config, source_kinds(cfg), one_thread=True))
     except V2XError as exc:
         raise CosimError(f"v2x: cannot open the Zenoh bus: {exc}") from None
     route = road.route_geometry()

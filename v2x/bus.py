@@ -28,7 +28,7 @@ from __future__ import annotations
 import re
 import time
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Self
 
@@ -115,11 +115,18 @@ class BusPublisher:
         Put the marker on the bus. ``False``: :meth:`end_step` only returns the counts and the
         caller carries them in a per-step message of its own (split mode's road frame), which
         the ego side hands to :meth:`BusSubscriber.add_marker`: one put less per step.
+    on_marker
+        With ``send_marker=False``: ``on_marker(step, counts)`` receives each step's counts from
+        :meth:`end_step` (the embedded bus of one thread hands them to its subscriber in memory).
+    flow_control
+        ``False``: take no acks, whatever ``config.max_steps_ahead`` says, for a publisher that
+        cannot run ahead (one thread drives both ends in turn).
     """
 
     def __init__(
         self, session: zenoh.Session, config: BusConfig, sources: Mapping[str, MessageKind], first_step: int = 0,
         local: bool = False, express: bool = True, send_marker: bool = True,
+        on_marker: Callable[[int, dict[str, int]], None] | None = None, flow_control: bool = True,
     ) -> None:
         bad = [s for s in sources if not _valid_source(s)]
         if bad:
@@ -132,9 +139,10 @@ class BusPublisher:
         }
         self._marker = (session.declare_publisher(step_key(config.run_id), congestion_control=block,
                                                   express=express and not local) if send_marker else None)
+        self._on_marker = None if send_marker else on_marker
         self._acked = first_step - 1
         self._acks = None
-        if config.max_steps_ahead is not None:  # one ack per step; the ego is at most `ahead` + 1 behind
+        if config.max_steps_ahead is not None and flow_control:  # one ack per step; the ego is at most `ahead` + 1 behind
             key = ack_key(config.run_id)
             self._acks = Inbox(session, key, key, capacity=config.max_steps_ahead + 64, origin=_origin(local))
         self._staged: dict[str, list[Frame]] = {s: [] for s in sources}
@@ -209,6 +217,8 @@ class BusPublisher:
                 frames.clear()
         if self._marker is not None:
             self._marker.put(ENCODER.encode(StepMarker(step, counts)))
+        elif self._on_marker is not None:
+            self._on_marker(step, counts)
         self._next_step = step + 1
         return counts
 
@@ -275,12 +285,14 @@ class BusSubscriber:
     express
         Send the acks express (at once). Not needed with both ends in one session, or when an
         express message follows each ack on the same session anyway (split mode's ego state).
+    acks
+        ``False``: send no acks (the publisher takes none: see ``BusPublisher(flow_control=False)``).
 
     Not thread-safe: every method is called from the thread that runs the ego side.
     """
 
     def __init__(self, session: zenoh.Session, config: BusConfig, first_step: int = 0, local: bool = False,
-                 express: bool = True) -> None:
+                 express: bool = True, acks: bool = True) -> None:
         self.config = config
         run = config.run_id
         window = (config.max_steps_ahead if config.max_steps_ahead is not None else 64) + 2
@@ -303,7 +315,7 @@ class BusSubscriber:
         self._ack = (
             session.declare_publisher(ack_key(run), congestion_control=zenoh.CongestionControl.BLOCK,
                                       express=express and not local)
-            if config.max_steps_ahead is not None else None
+            if config.max_steps_ahead is not None and acks else None
         )
 
     def _on_stranger(self, sample: zenoh.Sample) -> None:

@@ -71,8 +71,16 @@ class EmbeddedBus:
     """
 
     def __init__(self, config: BusConfig, sources: Mapping[str, MessageKind], first_step: int = 0,
-                 two_sessions: bool = False, listen: bool = False) -> None:
-        """``listen`` (bus tests only): the one session also listens on loopback, so a rogue peer can reach it."""
+                 two_sessions: bool = False, listen: bool = False, one_thread: bool = False) -> None:
+        """``listen`` (bus tests only): the one session also listens on loopback, so a rogue peer can reach it.
+
+        ``one_thread`` (the episode loop): one thread drives both ends in turn, each step's
+        publishing before its wait. The publisher then cannot run ahead, so no acks flow, and the
+        step's marker (the frame counts) goes to the subscriber in memory instead of over Zenoh:
+        two puts and their reads less per step. The frames still cross the bus.
+        """
+        if one_thread and (two_sessions or listen):
+            raise V2XError("EmbeddedBus: one_thread needs the one session without a listener")
         if len(sources) > config.max_sources:  # the ego's inbox is sized for max_sources (a full one blocks)
             raise V2XError(f"{len(sources)} sources on one bus; the ego side takes at most "
                            f"max_sources={config.max_sources}")
@@ -86,8 +94,10 @@ class EmbeddedBus:
             if two_sessions:
                 self._sessions.append(open_session(connect=[self.endpoint]))
             local = not two_sessions
-            self.subscriber = BusSubscriber(ego_session, config, first_step, local=local)
-            self.publisher = BusPublisher(self._sessions[-1], config, sources, first_step, local=local)
+            self.subscriber = BusSubscriber(ego_session, config, first_step, local=local, acks=not one_thread)
+            self.publisher = BusPublisher(self._sessions[-1], config, sources, first_step, local=local,
+                                          send_marker=not one_thread, flow_control=not one_thread,
+                                          on_marker=self.subscriber.add_marker if one_thread else None)
             self.publisher.wait_ready()
             self.subscriber.wait_ready()
         except BaseException:
