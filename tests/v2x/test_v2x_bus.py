@@ -175,6 +175,22 @@ def test_a_marker_carried_outside_the_bus_completes_the_step():
         session.close()
 
 
+def test_a_one_thread_embedded_bus_hands_the_marker_over_in_memory_and_takes_no_acks():
+    """The episode loop's bus: the frames cross Zenoh, the counts do not, and nothing waits for an ack."""
+    with EmbeddedBus(BusConfig(run_id="one", max_steps_ahead=0), TWO, one_thread=True) as bus:
+        assert bus.publisher._marker is None and bus.publisher._acks is None and bus.subscriber._ack is None
+        for k in range(20):  # max_steps_ahead=0 with acks would need each ack before the next end_step
+            assert bus.publisher.publish("a", 0.05 * k, b"a%d" % k)
+            assert bus.publisher.end_step(k) == {"a": 1}
+            assert bus.subscriber.wait_step(k) == 1  # the frame came over the bus, the marker in memory
+            assert [d.data for d in bus.subscriber.release(0.05 * k)] == [b"a%d" % k]
+        assert bus.publisher.end_step(20) == {}
+        assert bus.subscriber.wait_step(20) == 0
+        assert bus.subscriber.stats().drops["duplicate_marker"] == 0
+    with pytest.raises(V2XError, match="one_thread"):
+        EmbeddedBus(BusConfig(run_id="one"), TWO, one_thread=True, listen=True)
+
+
 def test_an_embedded_bus_with_more_sources_than_the_ego_takes_is_refused():
     many = {f"s{i}": MessageKind.FRICTION for i in range(3)}
     with pytest.raises(V2XError, match="max_sources=2"):
