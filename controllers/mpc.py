@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import io
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from typing import Annotated, Literal
 
 import numpy as np
@@ -97,6 +98,23 @@ class CondensedQp:
     constraint_gain: np.ndarray  # (2N, 4 + N + 2): C U* - bound_shift d_prev
 
 
+@lru_cache(maxsize=64)
+def _horizon_arrays(n: int, q_diag: tuple[float, ...], qf_diag: tuple[float, ...]):
+    """What condense needs of the horizon and state weights alone (read-only: shared by every model).
+
+    Block indices of the lower triangle; Q-bar, which weights x_1..x_{N-1} by Q and x_N by Q_f
+    (x_0's term is a constant); D with (D U)_i = d_i - d_{i-1}, d_{-1} entering via e_0.
+    """
+    rows, cols = np.tril_indices(n)
+    qbar = np.diag(np.concatenate([np.tile(q_diag, n - 1), qf_diag]))
+    diff = np.eye(n) - np.eye(n, k=-1)
+    e0 = np.zeros(n)
+    e0[0] = 1.0
+    for a in (rows, cols, qbar, diff, e0):
+        a.flags.writeable = False
+    return rows, cols, qbar, diff, e0
+
+
 def condense(model: DiscreteModel, w: MpcWeights) -> CondensedQp:
     """Build the condensed QP of Eq. (mpccost) with Phi, Gamma of Eq. (phi-gamma).
 
@@ -115,7 +133,7 @@ def condense(model: DiscreteModel, w: MpcWeights) -> CondensedQp:
     phi = stack[1:].reshape(4 * n, 4)
     # block (i, j) of Gamma is A^(i-j) B for j <= i (x_{i+1} from d_j); the same for E and d
     ab, ae, ad = stack[:n] @ model.B, stack[:n] @ model.E, stack[:n] @ dconst
-    rows, cols = np.tril_indices(n)
+    rows, cols, qbar, diff, e0 = _horizon_arrays(n, tuple(w.q_diag), tuple(w.qf_diag))
 
     def toeplitz(col_blocks: np.ndarray) -> np.ndarray:
         blocks = np.zeros((n, n, 4))
@@ -124,20 +142,16 @@ def condense(model: DiscreteModel, w: MpcWeights) -> CondensedQp:
 
     gamma, gamma_k = toeplitz(ab), toeplitz(ae)
     offset = np.cumsum(ad, axis=0).reshape(4 * n)  # predicted states' response to the constant d
-    # x_1..x_{N-1} weighted by Q, x_N by Q_f (x_0's term is a constant)
-    qbar = np.diag(np.concatenate([np.tile(w.q_diag, n - 1), w.qf_diag]))
-    diff = np.eye(n) - np.eye(n, k=-1)  # (D U)_i = d_i - d_{i-1}, with d_{-1} entering via e_0
-    e0 = np.zeros(n)
-    e0[0] = 1.0
-    hessian = 2.0 * (gamma.T @ qbar @ gamma + w.r * np.eye(n) + w.r_d * diff.T @ diff)
+    gq = gamma.T @ qbar  # the left factor of every product below (a @ b @ c is (a @ b) @ c): computed once
+    hessian = 2.0 * (gq @ gamma + w.r * np.eye(n) + w.r_d * diff.T @ diff)
     hessian = 0.5 * (hessian + hessian.T)
     # references: x_{i+1} against x_ss(kappa_{min(i+1, N-1)}), d_i against d_ss(kappa_i)
     x_ref = np.zeros((4 * n, n))
     for i in range(n):
         x_ref[4 * i : 4 * i + 4, min(i + 1, n - 1)] = x_u
-    k_block = gamma.T @ qbar @ (gamma_k - x_ref) - w.r * delta_u * np.eye(n)
-    const = gamma.T @ qbar @ (offset - np.tile(x_c, n)) - w.r * delta_c * np.ones(n)
-    linear = 2.0 * np.column_stack([gamma.T @ qbar @ phi, k_block, -w.r_d * diff.T @ e0, const])
+    k_block = gq @ (gamma_k - x_ref) - w.r * delta_u * np.eye(n)
+    const = gq @ (offset - np.tile(x_c, n)) - w.r * delta_c * np.ones(n)
+    linear = 2.0 * np.column_stack([gq @ phi, k_block, -w.r_d * diff.T @ e0, const])
     constraint = np.vstack([np.eye(n), diff])
     bound = np.concatenate([np.full(n, w.delta_max_rad), np.full(n, w.delta_rate_max_rad)])
     bound_shift = np.concatenate([np.zeros(n), e0])
