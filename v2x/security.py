@@ -18,6 +18,7 @@ import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 
+from nacl.bindings import crypto_sign, crypto_sign_open, crypto_sign_seed_keypair
 from nacl.exceptions import BadSignatureError
 from nacl.signing import SigningKey, VerifyKey
 from pydantic import Field, model_validator
@@ -64,6 +65,8 @@ class Signer:
         self._key = signing_key
         self.key_id = key_id_of(signing_key.verify_key)
         self._next_seq = 0
+        # the 64-byte secret key SigningKey.sign passes to libsodium's crypto_sign: called directly, the same signature
+        self._secret = crypto_sign_seed_keypair(bytes(signing_key))[1]
 
     @classmethod
     def from_seed(cls, name: str, seed: str) -> Signer:
@@ -79,7 +82,7 @@ class Signer:
         """Wrap ``payload`` in a signed :class:`~v2x.messages.SignedMessage` and return its bytes."""
         seq = self._next_seq
         self._next_seq = (seq + 1) % 2**32
-        signature = self._key.sign(signing_bytes(kind, payload, self.key_id, send_time_s, seq)).signature
+        signature = crypto_sign(signing_bytes(kind, payload, self.key_id, send_time_s, seq), self._secret)[:64]
         return encode(SignedMessage(kind, payload, self.key_id, signature, float(send_time_s), seq))
 
 
@@ -260,7 +263,7 @@ class Verifier:
         self.config = config or VerifierConfig()
         self.distance_to_road = distance_to_road
         self._windows: dict[bytes, _ReplayWindow] = {}
-        self._keys = {key_id: VerifyKey(e.public_key) for key_id, e in trust.entries.items()}
+        self._keys = {key_id: bytes(VerifyKey(e.public_key)) for key_id, e in trust.entries.items()}
         self._counts: dict[str, int] = {ACCEPTED: 0, **{r.value: 0 for r in RejectReason}}
 
     @property
@@ -287,10 +290,11 @@ class Verifier:
         entry = self.trust.get(env.key_id)
         if entry is None:
             return RejectReason.UNTRUSTED_KEY
-        try:
-            self._keys[env.key_id].verify(
-                signing_bytes(env.kind, env.payload, env.key_id, env.send_time_s, env.seq), env.signature
-            )
+        try:  # libsodium's crypto_sign_open over signature + signed bytes, as VerifyKey.verify calls it
+            if len(env.signature) != 64:
+                return RejectReason.BAD_SIGNATURE
+            crypto_sign_open(env.signature + signing_bytes(env.kind, env.payload, env.key_id, env.send_time_s,
+                                                           env.seq), self._keys[env.key_id])
         except (BadSignatureError, ValueError, TypeError):
             return RejectReason.BAD_SIGNATURE
         try:
