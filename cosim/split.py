@@ -233,7 +233,7 @@ def serve_episode(scenario: Scenario, spec: EpisodeSpec, session) -> None:
             marker = world_side.last_counts if world_side is not None else None
             traffic, span_mu = render_data(road, k)
             chan.pub.put(ENCODER.encode(RoadFrame(k, sample.t_s, sample.s_m, sample.kappa, sample.mu_true,
-                                                  [float(v) for v in preview], dict(sample.extra),
+                                                  np.asarray(preview, dtype=float).tolist(), dict(sample.extra),
                                                   v2x_marker=marker, traffic=traffic, span_mu=span_mu)))
         chan.get("final ego state")
 
@@ -284,7 +284,7 @@ class RemoteRoad(RoadLifetime):
         return np.asarray(self._frame.preview[:n])
 
     def write_back(self, x: np.ndarray) -> None:
-        self._chan.pub.put(ENCODER.encode(EgoState(self._k + 1, [float(v) for v in x])))
+        self._chan.pub.put(ENCODER.encode(EgoState(self._k + 1, np.asarray(x, dtype=float).tolist())))
 
     def close(self) -> None:
         try:
