@@ -55,7 +55,8 @@ class WorldSideV2X:
                           for span in route.lanes if not span.internal]  # compiled once: read every step
         # the spans in route order: those meeting [s, s + radius] are one slice, found by bisection
         s0s, s1s = [span.s0_m for span, _ in self._profiles], [span.s1_m for span, _ in self._profiles]
-        ordered = all(a <= b for a, b in zip(s0s, s0s[1:])) and all(a <= b for a, b in zip(s1s, s1s[1:]))
+        ordered = all(a <= b for a, b in zip(s0s, s0s[1:], strict=False)) and all(
+            a <= b for a, b in zip(s1s, s1s[1:], strict=False))
         self._span_bounds = (s0s, s1s) if ordered else None
         context = SourceContext(route, lane_frictions, self.weather_state, seed)
         self.sources = [source for kind in SOURCES.values() for source in kind.build(config, context)]

@@ -142,7 +142,8 @@ class BusPublisher:
         self._on_marker = None if send_marker else on_marker
         self._acked = first_step - 1
         self._acks = None
-        if config.max_steps_ahead is not None and flow_control:  # one ack per step; the ego is at most `ahead` + 1 behind
+        # one ack per step; the ego is at most `ahead` + 1 behind
+        if config.max_steps_ahead is not None and flow_control:
             key = ack_key(config.run_id)
             self._acks = Inbox(session, key, key, capacity=config.max_steps_ahead + 64, origin=_origin(local))
         self._staged: dict[str, list[Frame]] = {s: [] for s in sources}
