@@ -381,8 +381,8 @@ class BusSubscriber:
         if step != staging.next_step:
             raise V2XError(f"wait_step({step}) out of order: expected step {staging.next_step}")
         self._drain()
+        timeout_s = self.config.barrier_timeout_s if timeout_s is None else timeout_s  # the bound of every wait
         if not staging.complete(step):
-            timeout_s = self.config.barrier_timeout_s if timeout_s is None else timeout_s
             deadline = time.monotonic() + timeout_s
             while not staging.complete(step):
                 item = self._inbox.wait(deadline)
