@@ -160,11 +160,14 @@ class RoadsideUnit:
         """Warnings due at ``t_s`` given the true friction per lane id (missing / non-finite lanes are skipped)."""
         cfg = self.config
         out: list[Outgoing] = []
+        n_due = self._schedule.count_due(t_s)
+        if n_due == 0:  # most steps: nothing to build
+            return out
         subcause = AdhesionSubCause.UNAVAILABLE if surface is None else _ADHESION_BY_SURFACE.get(
             surface, AdhesionSubCause.UNAVAILABLE)
         interval_ms = min(max(round(1000.0 / cfg.rate_hz), 1), 10_000)
         confidence = confidence_from_sigma(cfg.mu_noise_sigma)
-        for _ in range(self._schedule.count_due(t_s)):
+        for _ in range(n_due):
             noise = self._rng.normal(0.0, 1.0, size=len(cfg.watched)) * cfg.mu_noise_sigma  # one draw per lane
             for lane, eps in zip(cfg.watched, noise, strict=True):
                 true_mu = lane_mu.get(lane.lane_id)

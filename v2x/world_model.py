@@ -115,6 +115,55 @@ class _Obs:
     var: float = math.nan  # max(sigma, sigma_floor)**2, set by the world model (fusion reads it every step)
 
 
+# A bin cannot win when its lowest mu is above the best fused mu found so far by this factor: its fused mu
+# is a weighted mean of its mus, >= min(mu) (1 - (2n + 3) 2^-53) in floating point as long as no weight or
+# product leaves the normal range (the guards: n, the mus, the variances, the ages). Skipping it is exact.
+_ABOVE = 1.0 + 1e-9
+_BOUND_MAX_N = 1000
+_BOUND_MIN_MU = 1e-3
+_BOUND_VAR = (1e-200, 1e200)
+
+
+@dataclass(frozen=True, slots=True)
+class _FreshCell:
+    """A bin's observations valid at every time in (lo_s, hi_s], in the cell's order, and their bound.
+
+    ``floor_mu`` (the lowest mu) is None where the bound does not apply; ``max_var`` is the largest
+    floored variance of those with a finite sigma and ``t0_s`` the oldest time: the weights stay above
+    1 / (max_var + q^2 (now - t0)).
+    """
+
+    fresh: list[_Obs]
+    lo_s: float
+    hi_s: float
+    floor_mu: float | None
+    max_var: float
+    t0_s: float
+
+    @classmethod
+    def of(cls, cell: dict[tuple[str, int], _Obs], now_s: float) -> _FreshCell:
+        fresh = [o for o in cell.values() if o.expires_s >= now_s]
+        stale = [o.expires_s for o in cell.values() if o.expires_s < now_s]  # a NaN expiry is never fresh
+        lo = max(stale) if stale else -math.inf
+        hi = min(o.expires_s for o in fresh) if fresh else math.inf
+        if now_s != now_s:  # NaN: valid at no time
+            lo = hi = math.nan
+        vars_ = [o.var for o in fresh if o.sigma != math.inf]
+        floor_mu, max_var, t0 = None, math.inf, -math.inf
+        if (fresh and len(fresh) <= _BOUND_MAX_N and all(_BOUND_MIN_MU <= o.mu < math.inf for o in fresh)
+                and all(_BOUND_VAR[0] <= v <= _BOUND_VAR[1] for v in vars_)
+                and all(math.isfinite(o.time_s) for o in fresh)):
+            floor_mu = min(o.mu for o in fresh)
+            max_var = max(vars_, default=0.0)
+            t0 = min(o.time_s for o in fresh)
+        return cls(fresh, lo, hi, floor_mu, max_var, t0)
+
+    def cannot_beat(self, best_mu: float, now_s: float, q2: float) -> bool:
+        """True if this bin's fused mu at ``now_s`` is certainly above ``best_mu`` (>= 0)."""
+        return (self.floor_mu is not None and self.floor_mu > best_mu * _ABOVE
+                and self.max_var + q2 * max(now_s - self.t0_s, 0.0) <= _BOUND_VAR[1])
+
+
 class WorldModel:
     """Friction-ahead bins, latest weather and per-sender last-seen times.
 
@@ -131,6 +180,7 @@ class WorldModel:
         self.s_of = s_of
         self.config = config or WorldModelConfig()
         self._bins: dict[int, dict[tuple[str, int], _Obs]] = {}
+        self._fresh: dict[int, _FreshCell] = {}  # bin -> its fresh observations over a time span (friction_ahead)
         self._weather: dict[str, WeatherBroadcast] = {}
         self._last_seen: dict[str, float] = {}
         self._last_heard_s: float | None = None
@@ -209,6 +259,7 @@ class WorldModel:
         for cell in self._bins.values():  # what it said before it was caught goes too
             for key in [k for k, o in cell.items() if o.sender == obs.sender]:
                 del cell[key]
+        self._fresh.clear()
         self._weather.pop(obs.sender, None)
         self.distrusted_messages += 1
         return False
@@ -228,6 +279,7 @@ class WorldModel:
         old = cell.get(key)
         if old is not None and old.time_s > obs.time_s:
             return  # an older message arriving late does not overwrite a newer one
+        self._fresh.pop(b, None)
         cell[key] = obs
         if len(cell) > self.config.max_observers_per_bin:
             oldest = min(cell, key=lambda k: (cell[k].time_s, k))
@@ -235,6 +287,7 @@ class WorldModel:
 
     def prune(self, now_s: float) -> None:
         """Drop expired observations and empty bins, and weather past its validity."""
+        self._fresh.clear()
         for b in list(self._bins):
             cell = self._bins[b]
             for key in [k for k, o in cell.items() if o.expires_s < now_s]:
@@ -272,23 +325,28 @@ class WorldModel:
         best = None
         best_mu = 0.0
         bins, q2, inf = self._bins, self.config.mu_drift_per_sqrt_s**2, math.inf
+        fresh_cache = self._fresh
         for b in range(self._bin(s_ego_m), self._bin(s_ego_m + max(preview_m, 0.0)) + 1):
             cell = bins.get(b)
             if not cell:
                 continue
-            fresh, weights, terms = [], [], []  # one pass; the sums below run over the same lists as _fuse's
-            for o in cell.values():
-                if o.expires_s >= now_s:
-                    fresh.append(o)
-                    if o.sigma == inf:
-                        w = 0.0
-                    else:  # o.var is _fuse's max(sigma, floor)**2; max(dt, 0.0) is `0.0 if 0.0 > dt else dt`
-                        dt = now_s - o.time_s
-                        w = 1.0 / (o.var + q2 * (0.0 if 0.0 > dt else dt))
-                    weights.append(w)
-                    terms.append(w * o.mu)
+            fc = fresh_cache.get(b)
+            if fc is None or not fc.lo_s < now_s <= fc.hi_s:
+                fc = fresh_cache[b] = _FreshCell.of(cell, now_s)
+            fresh = fc.fresh
             if not fresh:
                 continue
+            if best is not None and best_mu >= 0.0 and fc.cannot_beat(best_mu, now_s, q2):
+                continue  # its fused mu (a weighted mean of these mus) is higher: it would be skipped below
+            weights, terms = [], []  # the sums below run over the same lists as _fuse's
+            for o in fresh:
+                if o.sigma == inf:
+                    w = 0.0
+                else:  # o.var is _fuse's max(sigma, floor)**2; max(dt, 0.0) is `0.0 if 0.0 > dt else dt`
+                    dt = now_s - o.time_s
+                    w = 1.0 / (o.var + q2 * (0.0 if 0.0 > dt else dt))
+                weights.append(w)
+                terms.append(w * o.mu)
             total = sum(weights)
             if total > 0.0:
                 mu = sum(terms) / total

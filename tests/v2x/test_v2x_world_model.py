@@ -114,3 +114,47 @@ def test_bins_are_bounded():
     assert wm.friction_ahead(100.0, 1.0, 0.5).n_observations == 4
     wm.ingest(dn(1000.0, 0.2, length=50_000.0), 0.0)
     assert len([b for b in wm.bins(0.0) if b[0] >= 1000.0]) == 10
+
+
+def _reference_friction_ahead(wm: WorldModel, s_ego_m: float, preview_m: float, now_s: float):
+    """friction_ahead as first written: every bin fused by `_fuse`, the lowest kept."""
+    from v2x.world_model import FrictionEstimate
+
+    best = None
+    for b in range(wm._bin(s_ego_m), wm._bin(s_ego_m + max(preview_m, 0.0)) + 1):
+        cell = wm._bins.get(b)
+        if not cell:
+            continue
+        mu, sigma, age, n, senders = wm._fuse(cell, now_s)
+        if n == 0 or (best is not None and mu >= best.mu):
+            continue
+        s_m = b * wm.config.bin_size_m
+        best = FrictionEstimate(mu, sigma, confidence_from_sigma(sigma), max(age, 0.0), s_m,
+                                max(s_m - s_ego_m, 0.0), n, senders)
+    return best
+
+
+def test_friction_ahead_equals_fusing_every_bin_to_the_bit():
+    """The fast path (fresh sets kept per bin, bins that cannot win skipped) gives the reference's exact floats."""
+    import random
+
+    from v2x.world_model import _Obs
+
+    rng = random.Random(12)
+    mus = [lambda: rng.uniform(0.05, 1.2)] * 6 + [lambda: 0.0, lambda: 1e-4, lambda: math.nan, lambda: 1e300]
+    sigmas = [lambda: rng.uniform(0.01, 0.3)] * 6 + [lambda: math.inf, lambda: 0.0, lambda: 1e-120]
+    for trial in range(60):
+        wm = WorldModel(s_of, WorldModelConfig(max_observers_per_bin=3))
+        now = 0.0
+        for _ in range(120):
+            now += rng.choice([0.05, 0.05, 0.5, 7.0])
+            for _ in range(rng.choice([0, 0, 1, 3])):  # new observations (through _put: the caches follow)
+                sigma, t = rng.choice(sigmas)(), now - rng.uniform(0.0, 20.0)
+                obs = _Obs(rng.choice(mus)(), sigma, t, t + rng.choice([5.0, 30.0, 600.0]), f"s{rng.randrange(4)}",
+                           wm._var(sigma))
+                wm._put(rng.randrange(30), (obs.sender, rng.randrange(3)), obs)
+            if rng.random() < 0.05:
+                wm.prune(now)
+            s_ego, preview = rng.uniform(-20.0, 300.0), rng.choice([0.0, 50.0, 150.0])
+            got, want = wm.friction_ahead(s_ego, preview, now), _reference_friction_ahead(wm, s_ego, preview, now)
+            assert repr(got) == repr(want), (trial, now)
