@@ -24,7 +24,7 @@ model exactly. When phi >= 1 the curve cannot be held: the axle saturates
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -81,7 +81,6 @@ def tyre_model(p: VehicleParams, kappa: float, mu: float) -> DiscreteModel:
     # the paper's C_f, C_r are per tyre: an axle has 2 C
     front = linearise_axle(lateral_force * p.lr_m / wheelbase, 2 * p.cf_n_per_rad, mu, fz_front)
     rear = linearise_axle(lateral_force * p.lf_m / wheelbase, 2 * p.cr_n_per_rad, mu, fz_rear)
-    local = discrete_model(replace(p, cf_n_per_rad=front.c_tan_n_per_rad / 2, cr_n_per_rad=rear.c_tan_n_per_rad / 2))
     f_f, f_r = front.force_offset_n, rear.force_offset_n
     d = p.dt_s * np.array([0.0, 0.0, (f_f + f_r) / p.mass_kg, (p.lf_m * f_f - p.lr_m * f_r) / p.yaw_inertia_kgm2])
-    return replace(local, d=d)
+    return discrete_model(p, front.c_tan_n_per_rad / 2, rear.c_tan_n_per_rad / 2, d)

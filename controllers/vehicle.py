@@ -62,11 +62,16 @@ class DiscreteModel:
         return x_next
 
 
-def continuous_matrices(p: VehicleParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A_c, B_c of the paper and E_c = d(x')/d(kappa) = (0, -v_x, 0, 0)."""
-    m, iz, lf, lr, cf, cr, vx = (
-        p.mass_kg, p.yaw_inertia_kgm2, p.lf_m, p.lr_m, p.cf_n_per_rad, p.cr_n_per_rad, p.vx_mps,
-    )
+def continuous_matrices(p: VehicleParams, cf_n_per_rad: float | None = None,
+                        cr_n_per_rad: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A_c, B_c of the paper and E_c = d(x')/d(kappa) = (0, -v_x, 0, 0).
+
+    ``cf_n_per_rad`` / ``cr_n_per_rad``: stiffnesses in place of ``p``'s (a linearised tyre's), without
+    building a second VehicleParams.
+    """
+    m, iz, lf, lr, vx = p.mass_kg, p.yaw_inertia_kgm2, p.lf_m, p.lr_m, p.vx_mps
+    cf = p.cf_n_per_rad if cf_n_per_rad is None else cf_n_per_rad
+    cr = p.cr_n_per_rad if cr_n_per_rad is None else cr_n_per_rad
     a_c = np.array(
         [
             [0.0, vx, 1.0, 0.0],
@@ -80,10 +85,15 @@ def continuous_matrices(p: VehicleParams) -> tuple[np.ndarray, np.ndarray, np.nd
     return a_c, b_c, e_c
 
 
-def discrete_model(p: VehicleParams) -> DiscreteModel:
-    """Forward-Euler discretisation A = I + dt A_c, B = dt B_c, E = dt E_c (Eq. linmodel)."""
-    a_c, b_c, e_c = continuous_matrices(p)
-    return DiscreteModel(A=np.eye(4) + p.dt_s * a_c, B=p.dt_s * b_c, E=p.dt_s * e_c, dt_s=p.dt_s)
+def discrete_model(p: VehicleParams, cf_n_per_rad: float | None = None, cr_n_per_rad: float | None = None,
+                   d: np.ndarray | None = None) -> DiscreteModel:
+    """Forward-Euler discretisation A = I + dt A_c, B = dt B_c, E = dt E_c (Eq. linmodel).
+
+    ``cf_n_per_rad`` / ``cr_n_per_rad`` replace ``p``'s stiffnesses (see :func:`continuous_matrices`);
+    ``d`` is the model's constant term.
+    """
+    a_c, b_c, e_c = continuous_matrices(p, cf_n_per_rad, cr_n_per_rad)
+    return DiscreteModel(A=np.eye(4) + p.dt_s * a_c, B=p.dt_s * b_c, E=p.dt_s * e_c, dt_s=p.dt_s, d=d)
 
 
 def steady_state(model: DiscreteModel, kappa: float) -> tuple[float, np.ndarray]:
