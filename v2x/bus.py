@@ -62,7 +62,8 @@ class BusConfig(Params):
     max_pending_per_source: int = Field(256, ge=1, description="delivered-but-not-due messages kept per source")
     max_sources: int = Field(64, ge=1, description="distinct sources per step the ego side accepts")
     max_steps_ahead: int | None = Field(
-        8, ge=0, description="steps the publisher may run ahead of the ego's ack; None: no flow control"
+        8, ge=0, description="steps the publisher may run ahead of the ego's ack; None: no flow control "
+                             "(the engine's runs take no acks: their lockstep keeps the world a step ahead at most)"
     )
     barrier_timeout_s: float = Field(10.0, gt=0.0, description="longest wait for a step or an ack")
     ready_timeout_s: float = Field(10.0, gt=0.0, description="longest wait for the peer at start-up")
