@@ -28,7 +28,7 @@ from __future__ import annotations
 import re
 import time
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Self
 
@@ -62,7 +62,8 @@ class BusConfig(Params):
     max_pending_per_source: int = Field(256, ge=1, description="delivered-but-not-due messages kept per source")
     max_sources: int = Field(64, ge=1, description="distinct sources per step the ego side accepts")
     max_steps_ahead: int | None = Field(
-        8, ge=0, description="steps the publisher may run ahead of the ego's ack; None: no flow control"
+        8, ge=0, description="steps the publisher may run ahead of the ego's ack; None: no flow control "
+                             "(the engine's runs take no acks: their lockstep keeps the world a step ahead at most)"
     )
     barrier_timeout_s: float = Field(10.0, gt=0.0, description="longest wait for a step or an ack")
     ready_timeout_s: float = Field(10.0, gt=0.0, description="longest wait for the peer at start-up")
@@ -115,11 +116,18 @@ class BusPublisher:
         Put the marker on the bus. ``False``: :meth:`end_step` only returns the counts and the
         caller carries them in a per-step message of its own (split mode's road frame), which
         the ego side hands to :meth:`BusSubscriber.add_marker`: one put less per step.
+    on_marker
+        With ``send_marker=False``: ``on_marker(step, counts)`` receives each step's counts from
+        :meth:`end_step` (the embedded bus of one thread hands them to its subscriber in memory).
+    flow_control
+        ``False``: take no acks, whatever ``config.max_steps_ahead`` says, for a publisher that
+        cannot run ahead (one thread drives both ends in turn).
     """
 
     def __init__(
         self, session: zenoh.Session, config: BusConfig, sources: Mapping[str, MessageKind], first_step: int = 0,
         local: bool = False, express: bool = True, send_marker: bool = True,
+        on_marker: Callable[[int, dict[str, int]], None] | None = None, flow_control: bool = True,
     ) -> None:
         bad = [s for s in sources if not _valid_source(s)]
         if bad:
@@ -132,9 +140,11 @@ class BusPublisher:
         }
         self._marker = (session.declare_publisher(step_key(config.run_id), congestion_control=block,
                                                   express=express and not local) if send_marker else None)
+        self._on_marker = None if send_marker else on_marker
         self._acked = first_step - 1
         self._acks = None
-        if config.max_steps_ahead is not None:  # one ack per step; the ego is at most `ahead` + 1 behind
+        # one ack per step; the ego is at most `ahead` + 1 behind
+        if config.max_steps_ahead is not None and flow_control:
             key = ack_key(config.run_id)
             self._acks = Inbox(session, key, key, capacity=config.max_steps_ahead + 64, origin=_origin(local))
         self._staged: dict[str, list[Frame]] = {s: [] for s in sources}
@@ -209,6 +219,8 @@ class BusPublisher:
                 frames.clear()
         if self._marker is not None:
             self._marker.put(ENCODER.encode(StepMarker(step, counts)))
+        elif self._on_marker is not None:
+            self._on_marker(step, counts)
         self._next_step = step + 1
         return counts
 
@@ -280,12 +292,14 @@ class BusSubscriber:
         :meth:`add_marker` only (split mode's road frames), and one on the bus key is counted
         (:attr:`markers_last_step`, :meth:`markers_unplaced`) but never used: a peer cannot
         announce a step before the world does.
+    acks
+        ``False``: send no acks (the publisher takes none: see ``BusPublisher(flow_control=False)``).
 
     Not thread-safe: every method is called from the thread that runs the ego side.
     """
 
     def __init__(self, session: zenoh.Session, config: BusConfig, first_step: int = 0, local: bool = False,
-                 express: bool = True, bus_markers: bool = True) -> None:
+                 express: bool = True, bus_markers: bool = True, acks: bool = True) -> None:
         self.config = config
         self._bus_markers = bus_markers
         run = config.run_id
@@ -309,7 +323,7 @@ class BusSubscriber:
         self._ack = (
             session.declare_publisher(ack_key(run), congestion_control=zenoh.CongestionControl.BLOCK,
                                       express=express and not local)
-            if config.max_steps_ahead is not None else None
+            if config.max_steps_ahead is not None and acks else None
         )
 
     def _on_stranger(self, sample: zenoh.Sample) -> None:
@@ -374,8 +388,8 @@ class BusSubscriber:
         if step != staging.next_step:
             raise V2XError(f"wait_step({step}) out of order: expected step {staging.next_step}")
         self._drain()
+        timeout_s = self.config.barrier_timeout_s if timeout_s is None else timeout_s  # the bound of every wait
         if not staging.complete(step):
-            timeout_s = self.config.barrier_timeout_s if timeout_s is None else timeout_s
             deadline = time.monotonic() + timeout_s
             while not staging.complete(step):
                 item = self._inbox.wait(deadline)
