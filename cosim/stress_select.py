@@ -1,6 +1,6 @@
 """The suite's discriminating cases, picked from a stress map's results by a stated rule.
 
-The rule (`scenarios/stress/README.md`, applied by `python scenarios/stress/select.py`):
+The rule (`scenarios/stress/README.md`, applied by `python scenarios/stress/stress_report.py`):
 
 1. Demand ratio of a grid point: ρ = v² / (R μ g), with v, R, μ from the study's
    `heatmap.limit` (a number, or the point's grid value; a net's radius from its profile).
