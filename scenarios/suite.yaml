@@ -9,6 +9,7 @@ scenarios:
   - blackout.yaml
   - spoofed.yaml
   - insider.yaml
+  - insider_alone.yaml
   # the stress maps' discriminating cases (scenarios/stress/README.md), written by the selection rule of
   # scenarios/stress/stress_report.py: tier 1 (holdable with a 20 % margin, a variant fails) first, then
   # tier 2 (0.8 < rho <= 1, the variants disagree)
