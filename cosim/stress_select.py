@@ -49,24 +49,29 @@ def demand_ratio(limit: LimitLine, values: dict[str, Any], numbers: dict[str, di
     return v * v / (r * mu * g)
 
 
-def discriminating(f: Frame, limit: LimitLine, grid: list[str], numbers: dict[str, dict[Any, float]],
-                   keep: int = 1) -> list[Pick]:
-    """The rule of the module docstring on one study's episode table."""
+def _points(f: Frame, limit: LimitLine, grid: list[str], numbers: dict[str, dict[Any, float]]):
+    """Every grid point of one study's episode table as (Pick, number of variants)."""
     failed = ~f.converged
     variants = f.values("variant")
-    candidates = []
     for point in f.values("point"):
         rows = f["point"] == point
         first = int(rows.nonzero()[0][0])
         values = {k: f[k][first] for k in grid}
-        ratio = demand_ratio(limit, values, numbers)
-        if ratio > 1.0 - limit.margin:
-            continue
         failing = tuple(v for v in variants if bool((failed & rows & (f["variant"] == v)).any()))
-        if failing:
-            candidates.append(Pick(int(point), values, ratio, failing))
+        yield Pick(int(point), values, demand_ratio(limit, values, numbers), failing), len(variants)
+
+
+def _kept(candidates: list[Pick], keep: int) -> list[Pick]:
+    """The `keep` most clearly holdable: lowest ρ, ties by more failing variants, then by plan order."""
     candidates.sort(key=lambda p: (p.ratio, -len(p.failing), p.point))
     return candidates[:keep]
+
+
+def discriminating(f: Frame, limit: LimitLine, grid: list[str], numbers: dict[str, dict[Any, float]],
+                   keep: int = 1) -> list[Pick]:
+    """The rule of the module docstring on one study's episode table."""
+    return _kept([p for p, _ in _points(f, limit, grid, numbers)
+                  if p.ratio <= 1.0 - limit.margin and p.failing], keep)
 
 
 def point_scenario(base: dict[str, Any], study_set: dict[str, Any], pick: Pick, name: str) -> dict[str, Any]:
@@ -103,18 +108,5 @@ def family_pairs(f: Frame, family: str, schedulers: list[str], reference: str = 
 def near_limit(f: Frame, limit: LimitLine, grid: list[str], numbers: dict[str, dict[Any, float]],
                keep: int = 1) -> list[Pick]:
     """The second tier of the module docstring: 1 − margin < ρ ≤ 1 and the variants disagree."""
-    failed = ~f.converged
-    variants = f.values("variant")
-    candidates = []
-    for point in f.values("point"):
-        rows = f["point"] == point
-        first = int(rows.nonzero()[0][0])
-        values = {k: f[k][first] for k in grid}
-        ratio = demand_ratio(limit, values, numbers)
-        if not 1.0 - limit.margin < ratio <= 1.0:
-            continue
-        failing = tuple(v for v in variants if bool((failed & rows & (f["variant"] == v)).any()))
-        if 0 < len(failing) < len(variants):
-            candidates.append(Pick(int(point), values, ratio, failing))
-    candidates.sort(key=lambda p: (p.ratio, -len(p.failing), p.point))
-    return candidates[:keep]
+    return _kept([p for p, n in _points(f, limit, grid, numbers)
+                  if 1.0 - limit.margin < p.ratio <= 1.0 and 0 < len(p.failing) < n], keep)

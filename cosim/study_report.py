@@ -111,9 +111,8 @@ def contrast(f: Frame, a: str, b: str) -> str | None:
     return None
 
 
-def paired(f: Frame, metric: str, a: str, b: str) -> Estimate:
-    """Paired differences of `metric`, a minus b, on the same draw: a and b are two variants (paired on
-    scenario, point, episode) or two scenarios (paired on variant, point, episode)."""
+def _paired_on(f: Frame, a: str, b: str, values_of) -> Estimate:
+    """Paired differences a minus b on the same draw of what ``values_of(group)`` gives: (rows, values)."""
     dim = contrast(f, a, b)
     if dim is None:
         return NONE
@@ -121,29 +120,24 @@ def paired(f: Frame, metric: str, a: str, b: str) -> Estimate:
     sides = []
     for name in (a, b):
         g = f.where(**{dim: name})
-        conv = g.converged
-        keys = zip(*(g[k][conv].tolist() for k in keys_of), strict=True)
-        sides.append(dict(zip(keys, _float(g[metric][conv]), strict=True)))
+        rows, values = values_of(g)
+        keys = zip(*(g[k][rows].tolist() for k in keys_of), strict=True)
+        sides.append(dict(zip(keys, values, strict=True)))
     common = [k for k in sides[0] if k in sides[1]]
     return paired_difference([sides[0][k] for k in common], [sides[1][k] for k in common])
+
+
+def paired(f: Frame, metric: str, a: str, b: str) -> Estimate:
+    """Paired differences of `metric`, a minus b, on the same draw: a and b are two variants (paired on
+    scenario, point, episode) or two scenarios (paired on variant, point, episode); converged episodes."""
+    return _paired_on(f, a, b, lambda g: (g.converged, _float(g[metric][g.converged])))
 
 
 def paired_failed(f: Frame, a: str, b: str) -> Estimate:
     """Paired difference of the failure indicator (diverged or errored: 1, else 0), a minus b, over every
     pair of the same draw (as `paired`, but divergent and errored episodes count): the difference in
     failure rate, with a bootstrap 95 % interval."""
-    dim = contrast(f, a, b)
-    if dim is None:
-        return NONE
-    keys_of = [k for k in ("scenario", "variant", "point", "episode") if k != dim]
-    sides = []
-    for name in (a, b):
-        g = f.where(**{dim: name})
-        fail = ~g.converged
-        keys = zip(*(g[k].tolist() for k in keys_of), strict=True)
-        sides.append(dict(zip(keys, fail.astype(float), strict=True)))
-    common = [k for k in sides[0] if k in sides[1]]
-    return paired_difference([sides[0][k] for k in common], [sides[1][k] for k in common])
+    return _paired_on(f, a, b, lambda g: (np.ones(g.n, dtype=bool), (~g.converged).astype(float)))
 
 
 def group_stats(f: Frame) -> dict[str, Any]:
