@@ -209,3 +209,18 @@ heatmap: {{limit: {{speed: vehicle.vx_mps, radius: 60.0, mu: road.mu}}}}
         assert (out / f"heatmap_nominal_{metric}.png").stat().st_size > 5000
     report = (out / "report.md").read_text()
     assert "| Δfailed |" in report and "| nominal | pid − mpc | 4 | 0.0 [0.0, 0.0] % |" in report
+
+
+def test_the_stress_report_without_results_writes_nothing(tmp_path, capsys):
+    """Run without study results, the report must not drop the committed picks the suite names."""
+    import importlib.util
+
+    here = Path(__file__).resolve().parents[1] / "scenarios" / "stress"
+    spec = importlib.util.spec_from_file_location("stress_report", here / "stress_report.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    before = {p: p.read_bytes() for p in [*(here / "suite").glob("stress_*.yaml"), here / "report.md"]}
+    assert before and module.main(["--runs", str(tmp_path)]) == 2
+    assert "no study results" in capsys.readouterr().err
+    assert {p: p.read_bytes() for p in before} == before
+    assert sorted((here / "suite").glob("stress_*.yaml")) == sorted(p for p in before if p.suffix == ".yaml")

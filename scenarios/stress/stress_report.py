@@ -43,10 +43,16 @@ def main(argv: list[str] | None = None) -> int:
              "Intervals: Wilson (rates), bootstrap (means, paired differences).", ""]
     picks_out = []
     pooled: list[tuple[Frame, set]] = []
+    studies = sorted(HERE.glob("*.*.*.yaml"))
+    if not any((args.runs / p.stem / "episodes.parquet").is_file() for p in studies):
+        print(f"stress_report: no study results under {args.runs} (run the studies with `cosim batch ... --out` "
+              "there, or pass --runs scenarios/stress/results for the committed ones); nothing written",
+              file=sys.stderr)
+        return 2
     (HERE / "suite").mkdir(exist_ok=True)
     for old in (HERE / "suite").glob("stress_*.yaml"):  # the picks are the rule's output: none survive a rerun
         old.unlink()
-    for path in sorted(HERE.glob("*.*.*.yaml")):
+    for path in studies:
         study = load_study(path)
         out = args.runs / path.stem
         if not (out / "episodes.parquet").is_file():
