@@ -21,10 +21,10 @@ from pathlib import Path
 
 from cosim.episode import run_episode
 from cosim.scenario import load_scenario
-from cosim.split import spawn_world
+from cosim.split import open_split_session, spawn_world
+from cosim.v2x_tls import make_tls_files
 from cosim.world import RemoteWorld, embedded_world
 from v2x.affinity import one_core
-from v2x.sessions import open_session
 
 SCENARIO = "scenarios/wet_curve.yaml"
 LONG, SHORT = 2000, 200
@@ -46,10 +46,11 @@ def episode(steps: int, mode: str, cpu: int | None, keys: Path) -> tuple[float, 
         res = run_episode(scenario, scenario.episodes()[0], embedded_world)
         assert res.error is None, res.error
         return time.process_time() - c0, res.loop_s
+    tls = make_tls_files(keys.parent / "tls")  # split runs over mutual TLS, as `cosim run --split` does
     k0 = _children_cpu()
-    proc, endpoint = spawn_world(SCENARIO, overrides, cpu=cpu)
+    proc, endpoint = spawn_world(SCENARIO, overrides, keys.parent / "tls", cpu=cpu)
     c0 = time.process_time()
-    session = open_session(connect=[endpoint])
+    session = open_split_session(connect=[endpoint], tls=tls["ego"])
     try:
         res = run_episode(scenario, scenario.episodes()[0], RemoteWorld(session))
     finally:
