@@ -74,6 +74,18 @@ class OwnFrictionEvidence:
         self.monitor.reset()
         self._accel.clear()
 
+    def share(self, monitor: KalmanResidual) -> bool:
+        """Read ``monitor`` (another reader's filter, e.g. the scheduler's `residual` signal) instead of a
+        filter of its own, if it is the one this evidence would build; True if it now does.
+
+        Both readers then fold each step in once (`KalmanResidual.update_at`): the same ratios, one
+        filter update per step instead of two. Whoever owns ``monitor`` resets it.
+        """
+        if monitor is self.monitor or not monitor.serves(self.monitor.model, self.monitor.params):
+            return monitor is self.monitor
+        self.monitor = monitor
+        return True
+
     def steady_ratio(self, accel_mps2: float, mu: float) -> float:
         """r_ss(a, mu): the windowed NIS ratio the brush tyre's force error alone gives in a steady curve."""
         p, g = self.params, GRAVITY_MPS2
@@ -115,9 +127,11 @@ class OwnFrictionEvidence:
             return None if math.isinf(high) else FrictionEvidence(0.0, high)
         return None
 
-    def update(self, x: np.ndarray, delta_prev_rad: float, kappa_prev: float) -> FrictionEvidence | None:
-        """Fold in the measured state; the evidence of the last full window (None while it fills or is weak)."""
-        ratio = self.monitor.update(x, delta_prev_rad, kappa_prev)
+    def update(self, t_s: float, x: np.ndarray, delta_prev_rad: float,
+               kappa_prev: float) -> FrictionEvidence | None:
+        """Fold in the state measured at ``t_s``; the evidence of the last full window (None while it fills or
+        is weak)."""
+        ratio = self.monitor.update_at(t_s, x, delta_prev_rad, kappa_prev)
         self._accel.append(self.params.vx_mps**2 * abs(kappa_prev))
         if len(self._accel) < self._accel.maxlen or ratio == 0.0:
             return None

@@ -84,6 +84,8 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, world: WorldFactory = emb
         with contextlib.ExitStack() as stack:
             env = world(scenario, spec, stack)
             road, v2x = env.road, env.v2x
+            if v2x is not None and scheduler.residual is not None:
+                v2x.share_residual(scheduler.residual)  # one filter for both readers of the residual
             plant = Plant(scenario.params(), scenario.plant, episode_rng(spec), getattr(road, "mu_at", None))
             try:
                 t_loop = time.perf_counter()

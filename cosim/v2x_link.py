@@ -179,7 +179,7 @@ class EgoV2X:
         except V2XError as exc:
             raise CosimError(f"v2x: the ego side failed at t={t_s:.2f} s: {exc}") from None
         if self.evidence is not None and own is not None:
-            evidence = self.evidence.update(*own)
+            evidence = self.evidence.update(t_s, *own)
             if evidence is not None:
                 self.witnessed_steps += 1
                 self.world.witness(s_m, t_s, evidence.mu_low, evidence.mu_high)
@@ -199,6 +199,11 @@ class EgoV2X:
                  "v2x_markers_expected": 1.0, "v2x_markers_received": float(markers)}
         heard = self.world.last_heard_s
         return EgoV2XStatus(friction, weather, trace, None if heard is None else max(t_s - heard, 0.0))
+
+    def share_residual(self, monitor) -> bool:
+        """Let the own-evidence check read ``monitor`` (the scheduler's model-residual filter) rather than run a
+        second copy of it; True if it does (same model and window), False if it keeps its own or has none."""
+        return self.evidence is not None and self.evidence.share(monitor)
 
     def marker_totals(self) -> dict[str, int]:
         """Lockstep markers over the episode: expected (one per step), received for those steps, and for no step."""

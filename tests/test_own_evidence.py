@@ -74,3 +74,44 @@ def test_an_insider_alone_is_caught_by_the_ego_on_the_ice():
     assert 738.0 < caught_at < 900.0  # on the iced stretch (bend_wide, s = 738-1001 m)
     after = s > caught_at
     assert np.all(np.isnan(mu[after])) and np.nanmin(trace_fooled["mu_est"][after]) > 0.5
+
+
+def test_one_residual_filter_serves_the_scheduler_and_the_own_evidence():
+    """update_at folds a step in once; a second reader of that step gets the same ratio, other data is refused."""
+    from controllers.schedulers.residual import KalmanResidual, ResidualSignal
+    from controllers.vehicle import discrete_model
+
+    model = discrete_model(P)
+    shared, alone = KalmanResidual(model), KalmanResidual(model)
+    rng = np.random.default_rng(3)
+    for k in range(30):
+        x, d = rng.normal(0.0, 0.05, 4), float(rng.normal(0.0, 0.02))
+        first = shared.update_at(0.05 * k, x, d, 0.01)
+        assert shared.update_at(0.05 * k, x.copy(), d, 0.01) == first  # the second reader: no second update
+        assert first == alone.update(x, d, 0.01)
+    with pytest.raises(ValueError, match="other measurements"):
+        shared.update_at(0.05 * 29, x + 1e-3, d, 0.01)
+    ev = OwnFrictionEvidence(P)
+    assert not ev.share(KalmanResidual(model, ResidualSignal(window_steps=12)))  # another window: keeps its own
+    assert not ev.share(KalmanResidual(discrete_model(P.scaled_stiffness(0.8))))  # another model: keeps its own
+    assert ev.share(shared) and ev.monitor is shared
+
+
+@pytest.mark.parametrize(("sets", "updates_per_step"), [([], 1), (["scheduler.residual.window_steps=12"], 2)])
+def test_the_episode_runs_one_residual_update_per_step_when_the_two_readers_match(monkeypatch, sets,
+                                                                                   updates_per_step):
+    from controllers.schedulers.residual import KalmanResidual
+
+    calls = []
+    original = KalmanResidual.update
+
+    def counted(self, *args):
+        calls.append(self)
+        return original(self, *args)
+
+    monkeypatch.setattr(KalmanResidual, "update", counted)
+    sc = load_scenario(ROOT / "scenarios/wet_curve.yaml", ["steps=40", "duration_s=null", *sets])
+    assert sc.scheduler.kind == "all" and sc.v2x.world_model.misbehaviour.own.enabled
+    res = run_episode(sc, sc.episodes()[0])
+    assert res.error is None
+    assert len(calls) == 40 * updates_per_step and len(set(map(id, calls))) == updates_per_step

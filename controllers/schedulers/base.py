@@ -10,9 +10,12 @@ value (`signals.LinkLossSignal`); a road where V2X never spoke keeps it nominal.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from controllers.schedulers.residual import KalmanResidual
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,7 @@ class SchedulerInputs:
 class Scheduler(Protocol):
     name: str
     last_gains: dict[str, float]  # each signal's gain at the last update, for the trace
+    residual: KalmanResidual | None  # the model-residual filter it updates each step, for others to share
 
     @property
     def counters(self) -> dict[str, int]:
@@ -63,6 +67,7 @@ class FixedScheduler:
     """The degenerate schedule of the paper: lambda = lam_nom at every step."""
 
     name = "fixed"
+    residual = None  # no model residual
 
     def __init__(self, lam_nom: float) -> None:
         if lam_nom < 0:

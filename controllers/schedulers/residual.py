@@ -9,6 +9,10 @@ stiffness or friction mismatch shows up as a large innovation during transients.
 The covariance recursion does not depend on the data, so its gains are computed once, up to
 the step where P settles (steady state, to 1e-12 relative), and each update is only the
 state's share.
+
+One filter can serve several readers of the same step (the scheduler's `residual` signal and the
+ego's own friction evidence, `controllers.friction_evidence`): `update_at` folds a step in once
+and hands the second reader of that step the same ratio.
 """
 
 from __future__ import annotations
@@ -68,6 +72,7 @@ class KalmanResidual:
     def reset(self) -> None:
         self._x: np.ndarray | None = None
         self._k = 0
+        self._step: tuple[float, np.ndarray, float, float, float] | None = None  # update_at's last (t, inputs, ratio)
         self._window: deque[float] = deque(maxlen=self.params.window_steps)
         self.nis = 0.0
 
@@ -84,9 +89,33 @@ class KalmanResidual:
         self._window.append(self.nis if np.isfinite(self.nis) else 0.0)
         return sum(self._window) / self.level if len(self._window) == self._window.maxlen else 0.0
 
+    def update_at(self, t_s: float, x_meas: np.ndarray, delta_prev: float, kappa_prev: float) -> float:
+        """`update` once per step time ``t_s``: a second call for the same step returns the same ratio.
+
+        Raises ValueError if that second call brings other measurements (two readers that disagree
+        on what the step measured cannot share one filter).
+        """
+        last = self._step
+        if last is not None and last[0] == t_s:
+            _, x_last, d_last, k_last, ratio = last
+            if not ((x_meas is x_last or np.array_equal(x_meas, x_last)) and delta_prev == d_last
+                    and kappa_prev == k_last):
+                raise ValueError(f"residual at t={t_s}: a second reader brought other measurements")
+            return ratio
+        ratio = self.update(x_meas, delta_prev, kappa_prev)
+        self._step = (t_s, x_meas, delta_prev, kappa_prev, ratio)
+        return ratio
+
+    def serves(self, model: DiscreteModel, params: ResidualSignal) -> bool:
+        """True if this filter is the one a reader of ``model`` with ``params`` would build (it can share it)."""
+        mine = self.model
+        return (params == self.params and mine.dt_s == model.dt_s
+                and all(np.array_equal(a, b) for a, b in ((mine.A, model.A), (mine.B, model.B), (mine.E, model.E)))
+                and (mine.d is None) == (model.d is None) and (model.d is None or np.array_equal(mine.d, model.d)))
+
     def gain(self, ratio: float) -> float:
         return ramp_down(ratio, 1.0, self.params.ratio_zero)
 
     def of(self, inputs) -> float:
         """The `residual` signal: update the filter with the measured state, the gain of its windowed NIS."""
-        return self.gain(self.update(inputs.x, inputs.delta_prev_rad, inputs.kappa_prev))
+        return self.gain(self.update_at(inputs.t_s, inputs.x, inputs.delta_prev_rad, inputs.kappa_prev))

@@ -16,6 +16,7 @@ from pydantic import Field, model_validator
 
 from controllers.params import Params
 from controllers.schedulers.base import SchedulerInputs
+from controllers.schedulers.residual import KalmanResidual
 
 Gain = Callable[[SchedulerInputs], float]
 
@@ -34,11 +35,16 @@ class Shaping(Params):
 
 
 class GainScheduler:
-    """Combines named gains (min) into a shaped lambda; `last_gains` records each for the trace."""
+    """Combines named gains (min) into a shaped lambda; `last_gains` records each for the trace.
+
+    ``residual``: the model-residual filter one of the gains updates each step (None: no gain does),
+    for other readers of the same residual to share.
+    """
 
     def __init__(self, name: str, shaping: Shaping, dt_s: float, gains: dict[str, Gain],
-                 on_reset: list[Callable[[], None]] | None = None) -> None:
+                 on_reset: list[Callable[[], None]] | None = None, residual: KalmanResidual | None = None) -> None:
         self.name, self.shaping, self.dt_s, self.gains = name, shaping, dt_s, gains
+        self.residual = residual
         span = shaping.lam_nom - shaping.lam_min
         self._down = span * dt_s / shaping.down_time_s
         self._up = span * dt_s / shaping.recovery_time_s

@@ -48,6 +48,7 @@ class Signal:
 
     gain: Callable[[SchedulerInputs], float]
     reset: Callable[[], None] | None = None
+    residual: KalmanResidual | None = None  # the signal's model-residual filter, which other readers may share
 
 
 def _state(config: SchedulerConfig, model: DiscreteModel) -> Signal:
@@ -64,7 +65,7 @@ def _oracle(config: SchedulerConfig, model: DiscreteModel) -> Signal:
 
 def _residual(config: SchedulerConfig, model: DiscreteModel) -> Signal:
     monitor = KalmanResidual(model, config.residual)
-    return Signal(monitor.of, monitor.reset)
+    return Signal(monitor.of, monitor.reset, monitor)
 
 
 def _link(config: SchedulerConfig, model: DiscreteModel) -> Signal:
@@ -96,4 +97,5 @@ def build_scheduler(config: SchedulerConfig, model: DiscreteModel) -> Scheduler:
         return FixedScheduler(config.lam_nom)
     signals = {name: SIGNALS[name](config, model) for name in VARIANTS[config.kind]}
     return GainScheduler(config.kind, config, model.dt_s, {name: s.gain for name, s in signals.items()},
-                         [s.reset for s in signals.values() if s.reset is not None])
+                         [s.reset for s in signals.values() if s.reset is not None],
+                         next((s.residual for s in signals.values() if s.residual is not None), None))
