@@ -17,8 +17,8 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from sumo_rates import bare_step_rate, bridge_step_rate, write_back_step_rate
 
-from benchmarks.sumo_rates import bare_step_rate, bridge_step_rate, write_back_step_rate
 from cosim.episode import run_episode
 from cosim.scenario import load_scenario
 from v2x.affinity import one_core

@@ -10,7 +10,7 @@ import statistics
 import time
 from pathlib import Path
 
-from cosim.sumo.bench import bridge_step_rate
+from sumo_rates import bridge_step_rate
 
 from cosim.sumo.bridge import SumoBridge
 from cosim.sumo.config import SumoRoadConfig, TrafficConfig
