@@ -161,6 +161,24 @@ def condense(model: DiscreteModel, w: MpcWeights) -> CondensedQp:
     return CondensedQp(hessian, linear, constraint, bound, bound_shift, gain, constraint_gain)
 
 
+@lru_cache(maxsize=2048)  # ~20 KB a cell: the process keeps the cells of ~2 000 (kappa, mu) pairs
+def adapted_qp(params: VehicleParams, weights: MpcWeights, kappa_cell: int, mu_cell: int) -> CondensedQp | None:
+    """The condensed QP of the brush-tyre model at one (curvature, friction) cell; None if that friction
+    cannot hold that curve (an axle saturates: there is no steady state to regulate about).
+
+    A pure function of its arguments, so one process shares it across controllers and episodes (a study
+    runs many episodes per worker); its arrays are read-only.
+    """
+    model = tyre_model(params, kappa_cell * ADAPT_KAPPA_STEP, max(mu_cell * ADAPT_MU_STEP, ADAPT_MU_STEP))
+    try:
+        qp = condense(model, weights)
+    except np.linalg.LinAlgError:
+        return None
+    for array in vars(qp).values():
+        array.flags.writeable = False
+    return qp
+
+
 def upper_triangle(h: np.ndarray) -> sparse.csc_matrix:
     """OSQP's P: the full upper triangle, zeros kept, so every model has the same sparsity pattern."""
     rows, cols = np.triu_indices(len(h))
@@ -247,13 +265,7 @@ class MpcController:
             return self.nominal
         key = (round(kappa / ADAPT_KAPPA_STEP), round(obs.mu_estimate / ADAPT_MU_STEP))
         if key not in self._adapted:
-            model = tyre_model(self.params, key[0] * ADAPT_KAPPA_STEP, max(key[1] * ADAPT_MU_STEP, ADAPT_MU_STEP))
-            try:
-                self._adapted[key] = condense(model, self.weights)
-            except np.linalg.LinAlgError:
-                # the reported friction cannot hold this curve (an axle saturates): there is no steady
-                # state to regulate about
-                self._adapted[key] = None
+            self._adapted[key] = adapted_qp(self.params, self.weights, *key)
         qp = self._adapted[key]
         if qp is None:  # fall back to the nominal model, and count every step it does
             self.adapt_fallbacks += 1

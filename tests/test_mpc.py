@@ -118,3 +118,23 @@ def test_adapted_mpc_fast_path_agrees_with_osqp():
         obs = Observation(x=obs.x, delta_prev_rad=obs.delta_prev_rad, kappa_preview=np.full(15, 0.01 + 0.002 * (i % 3)),
                           mu_estimate=0.4 + 0.1 * (i % 4))
         np.testing.assert_allclose(fast.solve(obs)[0], plain.solve(obs)[0], atol=1e-6)
+
+
+def test_v2x_adapted_cells_are_condensed_once_per_process_and_read_only():
+    """Two controllers (two episodes) at the same (curvature, friction) cell share one condensed QP, the very one
+    condense gives for that cell's brush-tyre model; a friction that cannot hold the curve is None."""
+    from controllers.mpc import ADAPT_KAPPA_STEP, ADAPT_MU_STEP, adapted_qp
+    from controllers.tyre import tyre_model
+
+    p, kappa, mu = VehicleParams(), 1 / 120, 0.4
+    obs = Observation(x=np.zeros(4), delta_prev_rad=0.0, kappa_preview=np.full(15, kappa), lam=1.0, mu_estimate=mu)
+    first, second = MpcController(p, v2x_adapted=True), MpcController(p, v2x_adapted=True)
+    first.act(obs)
+    second.act(obs)
+    assert first.qp is second.qp and first.qp is not first.nominal
+    key = (round(kappa / ADAPT_KAPPA_STEP), round(mu / ADAPT_MU_STEP))
+    fresh = condense(tyre_model(p, key[0] * ADAPT_KAPPA_STEP, key[1] * ADAPT_MU_STEP), MpcWeights())
+    for name, array in vars(fresh).items():
+        shared = getattr(first.qp, name)
+        assert np.array_equal(shared, array) and not shared.flags.writeable
+    assert adapted_qp(p, MpcWeights(), round((1 / 20) / ADAPT_KAPPA_STEP), 1) is None  # mu 0.02 on R = 20 m
