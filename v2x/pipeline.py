@@ -1,7 +1,8 @@
 """Per-step glue of the V2X chain, for the episode loop and the split demo.
 
 Publisher side, step k at time t (:class:`PublisherSide`):
-sources' :class:`~v2x.sources.Outgoing` -> sign -> channel (loss, latency) -> bus -> end marker.
+sources' :class:`~v2x.sources.Outgoing` -> channel (loss, latency) -> sign -> bus -> end marker (a message
+the channel loses spends its sequence number unsigned: nobody receives its bytes).
 Ego side (:class:`EgoSide`): wait for step k -> release what is due at ``now_s`` -> verify ->
 world model. Both take and return plain data; the Zenoh objects stay inside :mod:`v2x.bus`.
 """
@@ -67,14 +68,16 @@ class PublisherSide:
                 self.bus.dropped[item.source] += 1
                 dropped += 1
                 continue
-            data = signer.sign(item.kind, encode(item.payload), t_s)
             distance_m = 0.0
             if item.tx_xy_m is not None and rx_xy_m is not None:
                 distance_m = math.hypot(item.tx_xy_m[0] - rx_xy_m[0], item.tx_xy_m[1] - rx_xy_m[1])
             delivery_s = self.channel.decide(item.source, t_s, distance_m, rx_xy_m)
-            if delivery_s is None:
-                lost += 1  # lost messages never reach the bus
-            elif not self.bus.publish(item.source, delivery_s, data):
+            if delivery_s is None:  # lost messages never reach the bus: their number is spent, no signature made
+                signer.skip()
+                lost += 1
+                continue
+            data = signer.sign(item.kind, encode(item.payload), t_s)
+            if not self.bus.publish(item.source, delivery_s, data):
                 dropped += 1
         published = self.bus.end_step(step)
         return SendReport(step, len(outgoing), lost, dropped, published)

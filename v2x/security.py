@@ -78,6 +78,11 @@ class Signer:
         """The 32-byte Ed25519 public key."""
         return bytes(self._key.verify_key)
 
+    def skip(self) -> None:
+        """Spend the next sequence number without signing: a message the simulated channel loses is sent (its
+        number is used) but its bytes reach no one, so they need not be made."""
+        self._next_seq = (self._next_seq + 1) % 2**32
+
     def sign(self, kind: MessageKind, payload: bytes, send_time_s: float) -> bytes:
         """Wrap ``payload`` in a signed :class:`~v2x.messages.SignedMessage` and return its bytes."""
         seq = self._next_seq
