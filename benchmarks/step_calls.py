@@ -28,11 +28,16 @@ def profile(steps):
     return calls
 
 
-a, b = profile(100), profile(300)
-per = {m: (b[m] - a[m]) / 200 for m in b if b[m] - a[m] > 0}
-py = {m: v for m, v in per.items() if not m.startswith("<C>")}
-c = {m: v for m, v in per.items() if m.startswith("<C>")}
-print(f"python calls/step {sum(py.values()):.1f}  C calls/step {sum(c.values()):.1f}  "
-      f"python modules in the step {len(py)}")
-for m, v in sorted(py.items(), key=lambda kv: -kv[1]):
-    print(f"  {v:8.1f}  {m}")
+def main() -> None:
+    a, b = profile(100), profile(300)
+    per = {m: (b[m] - a[m]) / 200 for m in b if b[m] - a[m] > 0}
+    py = {m: v for m, v in per.items() if not m.startswith("<C>")}
+    c = {m: v for m, v in per.items() if m.startswith("<C>")}
+    print(f"python calls/step {sum(py.values()):.1f}  C calls/step {sum(c.values()):.1f}  "
+          f"python modules in the step {len(py)}")
+    for m, v in sorted(py.items(), key=lambda kv: -kv[1]):
+        print(f"  {v:8.1f}  {m}")
+
+
+if __name__ == "__main__":
+    main()
