@@ -36,12 +36,15 @@ def _json(value: Any) -> str:
 
 
 def session_config(listen: Sequence[str] = (), connect: Sequence[str] = (), tls: TlsFiles | None = None,
-                   access_control: Mapping[str, Any] | None = None) -> zenoh.Config:
+                   access_control: Mapping[str, Any] | None = None, low_latency: bool = False) -> zenoh.Config:
     """Zenoh peer config: explicit endpoints, multicast scouting off, no scouting delay.
 
     ``tls``: the ``tls/`` endpoints present ``tls.cert`` (listening and connecting alike) and
     accept only a peer whose certificate ``tls.ca`` signed (``enable_mtls``). ``access_control``:
     Zenoh's ``access_control`` section (rules, subjects, policies), as a plain mapping.
+    ``low_latency``: Zenoh's low-latency unicast transport (each put written to the link by the
+    putting thread, no batching task between; QoS priorities off, which it requires). Both ends
+    of a link must set it.
     """
     config = zenoh.Config()
     config.insert_json5("mode", '"peer"')
@@ -56,14 +59,17 @@ def session_config(listen: Sequence[str] = (), connect: Sequence[str] = (), tls:
         config.insert_json5("transport/link/tls", _json(link))
     if access_control is not None:
         config.insert_json5("access_control", _json(dict(access_control)))
+    if low_latency:
+        config.insert_json5("transport/unicast/lowlatency", "true")
+        config.insert_json5("transport/unicast/qos/enabled", "false")
     return config
 
 
 def open_session(listen: Sequence[str] = (), connect: Sequence[str] = (), tls: TlsFiles | None = None,
-                 access_control: Mapping[str, Any] | None = None) -> zenoh.Session:
+                 access_control: Mapping[str, Any] | None = None, low_latency: bool = False) -> zenoh.Session:
     """Open a peer session; a :class:`V2XError` names the endpoints if Zenoh refuses."""
     try:
-        return zenoh.open(session_config(listen, connect, tls, access_control))
+        return zenoh.open(session_config(listen, connect, tls, access_control, low_latency))
     except zenoh.ZError as exc:
         raise V2XError(f"cannot open Zenoh session (listen={list(listen)}, connect={list(connect)}): {exc}") from None
 
