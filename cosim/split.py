@@ -140,24 +140,14 @@ def split_access_control() -> dict:
             "policies": policies}
 
 
-# Zenoh's runtimes, one worker thread each (ZENOH_RUNTIME, read when a process opens its first session): the
-# two processes of a split run share one core and hand each step back and forth, so every extra worker only
-# adds wake-ups (measured in benchmarks/RESULTS.md, "Step throughput").
-SPLIT_RUNTIME = ("(app: (worker_threads: 1), acc: (worker_threads: 1), tx: (worker_threads: 1), "
-                 "rx: (worker_threads: 1), net: (worker_threads: 1))")
-
-
 def open_split_session(listen: list[str] | None = None, connect: list[str] | None = None, tls=None):
     """A split-mode Zenoh session: mutual TLS with ``tls`` (:class:`v2x.sessions.TlsFiles`) and the roles' access
     control; ``tls=None``: plain TCP (``--insecure``), no authentication.
 
-    Low-latency transport on both ends; Zenoh's runtimes get `SPLIT_RUNTIME` unless the user set
-    ZENOH_RUNTIME (it acts only if this is the process's first session, as in `cosim run --split` and
-    `cosim world`).
+    Low-latency transport on both ends (`v2x.sessions.session_config`).
     """
     from v2x.sessions import open_session
 
-    os.environ.setdefault("ZENOH_RUNTIME", SPLIT_RUNTIME)
 
     return open_session(listen or [], connect or [], tls=tls,
                         access_control=split_access_control() if tls is not None else None, low_latency=True)
