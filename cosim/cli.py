@@ -227,7 +227,8 @@ def add_batch_parsers(sub) -> None:
     bat.add_argument("--address", default=None, help="ray: join a cluster, 'auto' or HOST:PORT")
     bat.add_argument("--no-retry-errors", action="store_true", help="keep errored cells instead of rerunning them")
     bat.add_argument("--heatmap", default="failed", metavar="METRIC",
-                     help="what 2-D grid heatmaps show: a rate (failed, diverged, ...) or a metric mean (rmse_ey); "
+                     help="what the heatmaps show (a 2-D grid, or the study's heatmap.axes pooled over the rest): "
+                          "a rate (failed, diverged, ...) or a metric mean (rmse_ey); "
                           "several comma-separated (failed,max_abs_ey)")
     _gate_args(bat)
     bat.set_defaults(func=_cmd_batch)

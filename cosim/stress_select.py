@@ -14,6 +14,13 @@ Near the limit (`near_limit`, a second tier reported apart, never mixed with the
 points with 1 − margin < ρ ≤ 1, i.e. within the friction but inside the margin, where the
 variants disagree (at least one fails and at least one holds), ordered and kept as above.
 
+A point is a point of the map: the values of the two drawn grid keys (`heatmap.axes`). When
+the study has more grid keys (the SAC seed), a map point holds one episode per value of those
+(a pinned variant, e.g. the MPC at seed 0, one): a variant fails at the map point if it fails
+in at least one of its episodes there (any seed), and it holds there if it holds in all of them.
+The point's number is the smallest plan index of its rows (with the seed the first grid key,
+the number of its seed-0 point, i.e. of the same point on the 2-D map of seed 0 alone).
+
 Nothing is tuned by hand: the same results give the same picks.
 """
 
@@ -22,6 +29,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from cosim.study import G_MPS2, LimitLine
 from cosim.study_report import Frame
 
@@ -29,9 +38,10 @@ from cosim.study_report import Frame
 @dataclass(frozen=True)
 class Pick:
     point: int
-    values: dict[str, Any]  # the grid values of the point
+    values: dict[str, Any]  # the drawn grid values of the point
     ratio: float  # v² / (R μ g)
-    failing: tuple[str, ...]  # the variants that failed there (in study order)
+    failing: tuple[str, ...]  # the variants that failed there in at least one episode (in study order)
+    failed_of: tuple[tuple[str, int, int], ...] = ()  # (variant, failed episodes, episodes) for every variant
 
 
 def demand_ratio(limit: LimitLine, values: dict[str, Any], numbers: dict[str, dict[Any, float]],
@@ -49,16 +59,28 @@ def demand_ratio(limit: LimitLine, values: dict[str, Any], numbers: dict[str, di
     return v * v / (r * mu * g)
 
 
+def map_points(f: Frame, grid: list[str]) -> list[tuple[int, dict[str, Any], np.ndarray]]:
+    """The map points of one study's episode table (module docstring): (number, drawn values, row mask),
+    in plan order; `grid` are the drawn keys."""
+    out: dict[tuple, list] = {}
+    order = np.argsort(np.array([int(p) for p in f["point"]]), kind="stable")
+    for i in order:
+        key = tuple(f[k][i] for k in grid)
+        if key not in out:
+            out[key] = [int(f["point"][i]), dict(zip(grid, key, strict=True)), np.zeros(f.n, dtype=bool)]
+        out[key][2][i] = True
+    return [tuple(v) for v in out.values()]
+
+
 def _points(f: Frame, limit: LimitLine, grid: list[str], numbers: dict[str, dict[Any, float]]):
-    """Every grid point of one study's episode table as (Pick, number of variants)."""
+    """Every map point of one study's episode table as (Pick, number of variants)."""
     failed = ~f.converged
     variants = f.values("variant")
-    for point in f.values("point"):
-        rows = f["point"] == point
-        first = int(rows.nonzero()[0][0])
-        values = {k: f[k][first] for k in grid}
-        failing = tuple(v for v in variants if bool((failed & rows & (f["variant"] == v)).any()))
-        yield Pick(int(point), values, demand_ratio(limit, values, numbers), failing), len(variants)
+    for point, values, rows in map_points(f, grid):
+        counts = tuple((v, int((failed & rows & (f["variant"] == v)).sum()), int((rows & (f["variant"] == v)).sum()))
+                       for v in variants)
+        failing = tuple(v for v, k, _ in counts if k)
+        yield Pick(point, values, demand_ratio(limit, values, numbers), failing, counts), len(variants)
 
 
 def _kept(candidates: list[Pick], keep: int) -> list[Pick]:

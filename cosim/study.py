@@ -7,20 +7,34 @@ scenarios: [../wet_curve.yaml]   # relative to the study file
 set: {steps: 200}            # overrides for every cell
 variants:                    # name -> overrides; every variant sees the same draws
   hybrid/fixed: {controller.kind: hybrid, scheduler.kind: fixed}
-  mpc: {controller.kind: mpc}
+  mpc: {controller.kind: mpc, controller.sac.seed: 0}   # a grid key set by a variant pins it (below)
 reference: hybrid/fixed      # paired differences are taken against it (default: the first)
 grid:                        # every combination of the listed values
+  controller.sac.seed: [0, 1, 2, 3, 4]
   plant.stiffness_scale: [0.8, 1.0]
+  road.weather.events.0.friction: [0.3, 0.7]
 sample:                      # n draws, each combined with every grid point
   n: 20
   params:
     initial_state.e_y: {uniform: [-0.4, 0.4]}
     initial_state.e_psi: {normal: [0.0, 0.05], clip: [-0.1, 0.1]}
     road.mu: {log_uniform: [0.2, 1.0]}
-    controller.sac.seed: {choice: [0, 1, 2, 3, 4]}
-heatmap:                     # optional, for a 2-D grid: draw the friction limit on every panel
-  limit: {speed: 15.0, radius: road.net, mu: road.weather.events.0.friction, margin: 0.2}
+heatmap:                     # optional: the two grid keys drawn, and the friction limit on every panel
+  axes: [plant.stiffness_scale, road.weather.events.0.friction]
+  limit: {speed: 15.0, radius: 120.0, mu: road.weather.events.0.friction, margin: 0.2}
 ```
+
+A variant that sets a grid key (`mpc` above: `controller.sac.seed: 0`) is pinned to that
+value: it runs only at the grid points where the key has it (the value must be one of the
+key's grid values). For a key the variant does not depend on (the MPC runs no SAC policy),
+this spends one cell where the grid would spend one per value. Sampled keys cannot be pinned.
+
+`heatmap.axes` names the two grid keys the heatmaps are drawn over (x, y); it may be left
+out for a 2-D grid (its two keys, in order). A grid of more than two keys without it draws
+no heatmaps. Every heatmap cell pools the episodes at its (x, y) over the keys not drawn and
+the sampled draws: a rate is over all of them (with equal counts per value, the mean over the
+non-drawn values of the per-value rates), a metric's mean is over the converged ones (a
+pinned variant contributes its one value). `cosim.study_report.heatmap_grid` computes them.
 
 `heatmap.limit` draws the curve v²/R = μ g (solid) and v²/R = (1 − margin) μ g (dashed,
 the "holdable with a margin" side is the one with more friction) on the heatmaps.
@@ -135,6 +149,7 @@ class LimitLine(Params):
 
 
 class HeatmapSpec(Params):
+    axes: tuple[str, str] | None = None
     limit: LimitLine | None = None
 
 
@@ -173,20 +188,46 @@ class StudyFile(Params):
         for key in set(self.grid) & sampled:
             raise ValueError(f"{key}: both on the grid and sampled")
         for name, sets in self.variants.items():
-            for key in set(sets) & (set(self.grid) | sampled):
-                raise ValueError(f"variants.{name}.{key}: also varied by grid/sample")
+            for key in set(sets) & sampled:
+                raise ValueError(f"variants.{name}.{key}: also varied by sample")
+            for key in set(sets) & set(self.grid):  # a pin: the variant runs only where the key has this value
+                if not any(_same_value(sets[key], v) for v in self.grid[key]):
+                    raise ValueError(f"variants.{name}.{key}: a variant setting a grid key is pinned to that value; "
+                                     f"expected one of {self.grid[key]}, got {sets[key]!r}")
+        axes = self.heatmap.axes
+        if axes is not None:
+            if axes[0] == axes[1] or any(a not in self.grid for a in axes):
+                raise ValueError(f"heatmap.axes: expected two different grid keys of {list(self.grid)}, "
+                                 f"got {list(axes)}")
         limit = self.heatmap.limit
         if limit is not None:
-            if len(self.grid) != 2:
-                raise ValueError("heatmap.limit: expected a 2-D grid (the heatmaps are drawn for two grid keys)")
+            drawn = self.heatmap_axes()
+            if drawn is None:
+                raise ValueError("heatmap.limit: expected a 2-D grid or heatmap.axes (the heatmaps are drawn for "
+                                 "two grid keys)")
             keys = limit.keys()
             for role, key in keys.items():
-                if key not in self.grid:
-                    raise ValueError(f"heatmap.limit.{role}: expected a number or a grid key {list(self.grid)}, "
+                if key not in drawn:
+                    raise ValueError(f"heatmap.limit.{role}: expected a number or a drawn grid key {list(drawn)}, "
                                      f"got {key!r}")
             if not keys:
                 raise ValueError("heatmap.limit: expected at least one of speed, radius, mu to be a grid key")
         return self
+
+    def heatmap_axes(self) -> tuple[str, str] | None:
+        """The two grid keys the heatmaps are drawn over: `heatmap.axes`, else a 2-D grid's keys, else None."""
+        if self.heatmap.axes is not None:
+            return tuple(self.heatmap.axes)
+        return tuple(self.grid) if len(self.grid) == 2 else None
+
+    def pins(self, variant: str) -> dict[str, Any]:
+        """The grid keys the variant sets (module docstring): key -> the one value it runs at."""
+        return {k: v for k, v in self.variants[variant].items() if k in self.grid}
+
+
+def _same_value(a: Any, b: Any) -> bool:
+    """A pin's value against a grid value: equal, and a bool only matches a bool."""
+    return isinstance(a, bool) == isinstance(b, bool) and a == b
 
 
 @dataclass(frozen=True)
@@ -335,6 +376,8 @@ def load_study(path: str | Path) -> Study:
     for file, base in bases:
         for index, point in enumerate(every_point):
             for vname, vsets in spec.variants.items():
+                if any(not _same_value(point[k], v) for k, v in spec.pins(vname).items()):
+                    continue
                 layers = [("set", spec.set), ("point", point), (f"variants.{vname}", vsets)]
                 try:
                     scenario = validate_scenario(_resolve(base, layers), source=str(file))

@@ -265,13 +265,50 @@ def limit_curve(limit, axes: tuple[str, str], numbers: dict[str, dict[Any, float
     return t, _extrap(yv, num[1], iy)
 
 
-def heatmaps(f: Frame, grid: list[str], out: Path, metric: str = "failed", limit=None,
-             numbers: dict[str, dict[Any, float]] | None = None, ncols: int = 7) -> list[Path]:
-    """For a 2-D grid: per scenario, one panel per variant of rate(failed) (or mean of `metric`) over the grid.
+def heatmap_grid(f: Frame, axes: tuple[str, str] | list[str], metric: str = "failed",
+                 numbers: dict[str, dict[Any, float]] | None = None
+                 ) -> tuple[list[Any], list[Any], dict[str, np.ndarray]]:
+    """The heatmap values of one scenario's rows: x values, y values (ordered) and per variant z[y, x].
 
-    Axes are ordered by their numbers (`numbers[key][value]`, e.g. a net's radius, else the value
-    itself); with `limit` (`cosim.study.LimitLine`) every panel shows v²/R = μ g (solid white) and
+    A cell pools every row at its (x, y): over the grid keys not drawn (e.g. `controller.sac.seed`)
+    and the sampled draws. A rate is over all of those episodes (`rate`: with the same number of
+    episodes per non-drawn value, the mean over those values of the per-value rates); a metric is
+    the mean over the converged ones (`mean`). NaN where a variant has no row or no value.
+    """
+    numbers = numbers or {}
+    xs_key, ys_key = axes
+
+    def order(key: str, vals: list[Any]) -> list[Any]:
+        if key in numbers:
+            return sorted(vals, key=lambda v: numbers[key][v])
+        return sorted(vals)
+
+    xs, ys = order(xs_key, f.values(xs_key)), order(ys_key, f.values(ys_key))
+    zs = {}
+    for variant in f.values("variant"):
+        v = f.where(variant=variant)
+        z = np.full((len(ys), len(xs)), np.nan)
+        for i, yv in enumerate(ys):
+            for j, xv in enumerate(xs):
+                c = v.where(**{xs_key: xv, ys_key: yv})
+                if not c.n:
+                    continue
+                est = rate(c, metric) if metric in RATES else mean(c, metric)
+                z[i, j] = np.nan if est.value is None else est.value
+        zs[variant] = z
+    return xs, ys, zs
+
+
+def heatmaps(f: Frame, grid: list[str], out: Path, metric: str = "failed", limit=None,
+             numbers: dict[str, dict[Any, float]] | None = None, ncols: int = 7,
+             pooled: tuple[str, ...] = ()) -> list[Path]:
+    """Per scenario, one panel per variant of rate(failed) (or mean of `metric`) over the two grid keys `grid`.
+
+    Cells pool the episodes over any other grid key and the draws (`heatmap_grid`). Axes are ordered
+    by their numbers (`numbers[key][value]`, e.g. a net's radius, else the value itself); with
+    `limit` (`cosim.study.LimitLine`) every panel shows v²/R = μ g (solid white) and
     v²/R = (1 − margin) μ g (dashed). Panels wrap after `ncols`; one colour scale for all panels of a figure.
+    `pooled` names the grid keys pooled over, for the title.
     """
     from cosim.plots import plt, save
 
@@ -279,11 +316,6 @@ def heatmaps(f: Frame, grid: list[str], out: Path, metric: str = "failed", limit
         return []
     numbers = numbers or {}
     xs_key, ys_key = grid
-
-    def order(key: str, vals: list[Any]) -> list[Any]:
-        if key in numbers:
-            return sorted(vals, key=lambda v: numbers[key][v])
-        return sorted(vals)
 
     def tick(key: str, v: Any) -> str:
         return f"{numbers[key][v]:g}" if key in numbers and isinstance(v, str) else _label(v)
@@ -294,19 +326,8 @@ def heatmaps(f: Frame, grid: list[str], out: Path, metric: str = "failed", limit
 
     paths = []
     for scenario in f.values("scenario"):
-        s = f.where(scenario=scenario)
-        variants = s.values("variant")
-        xs, ys = order(xs_key, s.values(xs_key)), order(ys_key, s.values(ys_key))
-        zs = []
-        for variant in variants:
-            v = s.where(variant=variant)
-            z = np.full((len(ys), len(xs)), np.nan)
-            for i, yv in enumerate(ys):
-                for j, xv in enumerate(xs):
-                    c = v.where(**{xs_key: xv, ys_key: yv})
-                    est = rate(c, metric) if metric in RATES else mean(c, metric)
-                    z[i, j] = np.nan if est.value is None else est.value
-            zs.append(z)
+        xs, ys, by_variant = heatmap_grid(f.where(scenario=scenario), (xs_key, ys_key), metric, numbers)
+        variants, zs = list(by_variant), list(by_variant.values())
         finite = [z[np.isfinite(z)] for z in zs]
         vmin = min((float(a.min()) for a in finite if a.size), default=0.0)
         vmax = max((float(a.max()) for a in finite if a.size), default=1.0)
@@ -339,6 +360,8 @@ def heatmaps(f: Frame, grid: list[str], out: Path, metric: str = "failed", limit
         note = ""
         if curves:
             note = f"; white: v²/R = μg (solid), = {1 - limit.margin:g} μg (dashed)"
+        if pooled:
+            note += f"; pooled over {', '.join(pooled)}"
         fig.suptitle(f"{scenario}: {'rate' if metric in RATES else 'mean'}({metric}){note}", fontsize=10)
         path = out / f"heatmap_{scenario}_{metric}.png"
         save(fig, path)

@@ -2,8 +2,9 @@
 
 The output folder holds `store/` (the per-cell JSON store that makes the run
 resumable), `episodes.parquet`, `report.md`, `report.json`, `chart.png` and, for a
-2-D grid, `heatmap_<scenario>_<metric>.png` (one per `--heatmap` metric; with the study's
-`heatmap.limit`, the friction limit drawn on them). Everything is derived from the cells, in
+2-D grid or a study's `heatmap.axes`, `heatmap_<scenario>_<metric>.png` (one per `--heatmap`
+metric, pooled over the grid keys not drawn; with the study's `heatmap.limit`, the friction
+limit drawn on them). Everything is derived from the cells, in
 plan order, so the same study gives the same bytes on any backend and worker count.
 """
 
@@ -50,8 +51,10 @@ def run_study(study: Study, out: Path, workers: int = 2, backend: str = "local",
     frame = Frame.from_table(read_table(out))
     report = write_report(frame, out, study.spec.name, study.reference,
                           {k: meta[k] for k in ("study_hash", "git_commit", "packages")})
-    for metric in wanted:
-        heatmaps(frame, list(study.spec.grid), out, metric, study.spec.heatmap.limit, numbers)
+    axes = study.spec.heatmap_axes()
+    for metric in wanted if axes else ():
+        heatmaps(frame, list(axes), out, metric, study.spec.heatmap.limit, numbers,
+                 pooled=tuple(k for k in study.spec.grid if k not in axes))
     plot_ablation_chart(chart_rows(frame), out / "chart.png")
     return StudyOutcome(batch, frame, report)
 

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from cosim.errors import CosimError
-from cosim.stress_select import demand_ratio, discriminating, family_pairs, near_limit, point_scenario
+from cosim.stress_select import demand_ratio, discriminating, family_pairs, map_points, near_limit, point_scenario
 from cosim.study import LimitLine, load_study, net_radius, set_field
-from cosim.study_report import Frame, heatmaps, limit_curve, paired_failed
+from cosim.study_report import Frame, heatmap_grid, heatmaps, limit_curve, paired_failed
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "sumo_nets"))
@@ -103,7 +103,7 @@ heatmap: {{limit: {{speed: 15.0, radius: 60.0, mu: LIMIT_MU}}}}
     path.write_text(text.replace("LIMIT_MU", "road.mu"))
     assert load_study(path).axis_numbers() == {"road.mu": {0.5: 0.5, 1.0: 1.0}}
     path.write_text(text.replace("LIMIT_MU", "road.muu"))
-    with pytest.raises(CosimError, match="heatmap.limit.mu: expected a number or a grid key"):
+    with pytest.raises(CosimError, match="heatmap.limit.mu: expected a number or a drawn grid key"):
         load_study(path)
     path.write_text(text.replace("LIMIT_MU", "0.5"))
     with pytest.raises(CosimError, match="at least one"):
@@ -179,12 +179,70 @@ def test_near_limit_tier_keeps_disagreeing_points_inside_the_friction():
     assert discriminating(f, limit, ["r", "mu"], {}, keep=3) == []
 
 
+def _seeded_rows():
+    """A (seed, radius, μ) grid, seed first: `hybrid/fixed` fails at (60, 0.7) in seeds 1 and 3 of 0-4
+    and at (60, 0.2) in every seed; `mpc` is pinned to seed 0 and fails at (60, 0.2) only."""
+    rows, point = [], 0
+    for seed in range(5):
+        for r in (60.0, 200.0):
+            for mu in (0.2, 0.7):
+                for v in ("mpc", "hybrid/fixed"):
+                    if v == "mpc" and seed:
+                        continue
+                    diverged = (r, mu) == (60.0, 0.2) or (v == "hybrid/fixed" and (r, mu) == (60.0, 0.7)
+                                                           and seed in (1, 3))
+                    rows.append({"scenario": "s", "variant": v, "point": point, "episode": 0, "seed": seed, "r": r,
+                                 "mu": mu, "ok": True, "diverged": diverged, "rmse_ey": 5.0 if diverged else 0.01,
+                                 "max_abs_ey": 9.0 if diverged else 0.1 * (seed + 1)})
+                point += 1
+    return rows
+
+
+def test_heatmap_cells_pool_the_grid_key_not_drawn():
+    f = _frame(_seeded_rows())
+    xs, ys, z = heatmap_grid(f, ("r", "mu"), "failed")
+    assert (xs, ys, list(z)) == ([60.0, 200.0], [0.2, 0.7], ["mpc", "hybrid/fixed"])
+    # z[y, x]: the failure rate over the five seeds (2 of 5 at (60, 0.7)); the pinned MPC over its one episode
+    np.testing.assert_array_equal(z["hybrid/fixed"], [[1.0, 0.0], [0.4, 0.0]])
+    np.testing.assert_array_equal(z["mpc"], [[1.0, 0.0], [0.0, 0.0]])
+    # a metric: the mean over the converged episodes of every seed (seeds 0, 2, 4 at (60, 0.7))
+    _, _, m = heatmap_grid(f, ("r", "mu"), "max_abs_ey")
+    assert m["hybrid/fixed"][1, 0] == pytest.approx(np.mean([0.1, 0.3, 0.5]))
+    assert m["hybrid/fixed"][1, 1] == pytest.approx(0.3) and np.isnan(m["hybrid/fixed"][0, 0])
+    assert m["mpc"][1, 1] == pytest.approx(0.1)
+    # drawn over (seed, μ) instead, the radius is pooled: at seed 1, μ 0.7 one of the two radii fails
+    xs2, _, z2 = heatmap_grid(f, ("seed", "mu"), "failed")
+    assert xs2 == [0, 1, 2, 3, 4] and z2["hybrid/fixed"][1].tolist() == [0.0, 0.5, 0.0, 0.5, 0.0]
+    assert np.isnan(z2["mpc"][1, 1]) and z2["mpc"][0, 0] == 0.5
+
+
+def test_selection_rule_reads_a_map_point_over_its_seeds():
+    f = _frame(_seeded_rows())
+    points = map_points(f, ["r", "mu"])
+    # one map point per (r, μ), numbered by its seed-0 point, holding every seed's rows
+    assert [(p, v) for p, v, _ in points] == [(0, {"r": 60.0, "mu": 0.2}), (1, {"r": 60.0, "mu": 0.7}),
+                                              (2, {"r": 200.0, "mu": 0.2}), (3, {"r": 200.0, "mu": 0.7})]
+    assert [int(m.sum()) for _, _, m in points] == [6, 6, 6, 6]
+    limit = LimitLine(speed=15.0, radius="r", mu="mu", margin=0.2)
+    picks = discriminating(f, limit, ["r", "mu"], {}, keep=5)
+    # (60, 0.7): holdable, hybrid/fixed fails in 2 of its 5 seeds, so the point discriminates
+    assert [(p.point, p.failing) for p in picks] == [(1, ("hybrid/fixed",))]
+    assert picks[0].failed_of == (("mpc", 0, 1), ("hybrid/fixed", 2, 5))
+    # on seed 0 alone nothing fails there: the two readings differ
+    seed0 = Frame({k: v[f["seed"] == 0] for k, v in f.cols.items()})
+    assert discriminating(seed0, limit, ["r", "mu"], {}, keep=5) == []
+
+
 def test_the_stress_study_files_load_with_their_limit():
     files = sorted((ROOT / "scenarios" / "stress").glob("*.*.*.yaml"))
-    assert len(files) == 10
+    assert len(files) == 12
     for path in files:
         study = load_study(path)
-        assert len(study.cells) == 25 * 14 and study.spec.heatmap.limit is not None
+        assert study.spec.heatmap.limit is not None and study.spec.grid["controller.sac.seed"] == [0, 1, 2, 3, 4]
+        # 13 SAC-using variants x 25 map points x 5 seeds, the MPC (pinned) at seed 0 only
+        assert len(study.cells) == 13 * 25 * 5 + 25
+        assert {c.label["controller.sac.seed"] for c in study.cells if c.label["variant"] == "mpc"} == {0}
+        assert study.spec.heatmap_axes() == tuple(list(study.spec.grid)[1:])
         numbers = study.axis_numbers()
         if "road.net" in numbers:
             assert sorted(numbers["road.net"].values()) == [float(r) for r in STRESS_RADII_M]

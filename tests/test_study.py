@@ -1,5 +1,6 @@
 """Study files: validation (one line, exit 2), grid x draws, common random numbers; interval statistics."""
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -77,7 +78,8 @@ def test_grid_times_draws_times_variants_with_common_random_numbers(tmp_path):
     (("plant.stiffness_scale: [0.8, 1.0]", "plant.stiffness_scale: [-1.0]"), "greater than 0"),
     (("road.mu: {log_uniform: [0.2, 1.0]}", "road.mu: {uniform: [1.0, 9.0]}"), "road.mu"),
     (("pid: {controller.kind: pid}", "pid: {controller.kind: psychic}"), "variants.pid: "),
-    (("pid: {controller.kind: pid}", "pid: {plant.stiffness_scale: 1.0}"), "also varied"),
+    (("pid: {controller.kind: pid}", "pid: {initial_state.e_y: 0.1}"), "also varied by sample"),
+    (("pid: {controller.kind: pid}", "pid: {plant.stiffness_scale: 0.9}"), "pinned to that value; expected one of"),
     (("scenarios: [", "scenarios: [missing.yaml, "), "missing.yaml: scenario file not found"),
 ])
 def test_bad_study_files_are_one_line_and_exit_2(tmp_path, capsys, edit, expected):
@@ -106,3 +108,72 @@ def test_wilson_bootstrap_and_paired_intervals():
     assert (same.value, same.low, same.high, same.n) == (0.0, 0.0, 0.0, 200)
     shifted = paired_difference(x + 0.001 + np.random.default_rng(2).normal(0, 1e-4, 200), x)
     assert 0.00098 < shifted.low < 0.001 < shifted.high < 0.00102  # pairing removes the between-draw spread
+
+
+PINNED = f"""name: pinned
+scenarios: [{NOMINAL}]
+set: {{steps: 10}}
+variants:
+  sac: {{controller.kind: sac}}
+  mpc: {{controller.kind: mpc, controller.sac.seed: 0}}
+  mpc_every_seed: {{controller.kind: mpc}}
+reference: sac
+grid:
+  controller.sac.seed: [0, 1]
+  vehicle.vx_mps: [10.0, 20.0]
+  road.mu: [0.5, 1.0]
+heatmap:
+  axes: [vehicle.vx_mps, road.mu]
+  limit: {{speed: vehicle.vx_mps, radius: 60.0, mu: road.mu}}
+"""
+
+
+def test_a_variant_setting_a_grid_key_is_pinned_to_that_value(tmp_path):
+    study = load_study(write(tmp_path, PINNED))
+    by = {}
+    for c in study.cells:
+        by.setdefault(c.label["variant"], []).append(c)
+    assert [len(by[v]) for v in ("sac", "mpc", "mpc_every_seed")] == [8, 4, 8]
+    assert {c.label["controller.sac.seed"] for c in by["mpc"]} == {0}
+    assert [c.label["point"] for c in by["mpc"]] == [0, 1, 2, 3]  # seed first: the seed-0 points
+    assert {c.scenario.controller.sac.seed for c in by["sac"]} == {0, 1}
+    assert study.spec.heatmap_axes() == ("vehicle.vx_mps", "road.mu")
+
+
+@pytest.mark.parametrize(("edit", "expected"), [
+    (("controller.sac.seed: 0}", "controller.sac.seed: 2}"), "pinned to that value; expected one of [0, 1], got 2"),
+    (("axes: [vehicle.vx_mps, road.mu]", "axes: [vehicle.vx_mps, road.muu]"), "heatmap.axes: expected two"),
+    (("axes: [vehicle.vx_mps, road.mu]", "axes: [road.mu, road.mu]"), "heatmap.axes: expected two"),
+    (("  axes: [vehicle.vx_mps, road.mu]\n", ""), "heatmap.limit: expected a 2-D grid or heatmap.axes"),
+    (("axes: [vehicle.vx_mps, road.mu]", "axes: [controller.sac.seed, road.mu]"),
+     "heatmap.limit.speed: expected a number or a drawn grid key"),
+])
+def test_pins_and_heatmap_axes_are_validated(tmp_path, capsys, edit, expected):
+    path = write(tmp_path, PINNED.replace(*edit))
+    with pytest.raises(CosimError, match=re.escape(expected)):
+        load_study(path)
+    assert main(["batch", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert expected in err and len(err.splitlines()) == 1
+
+
+def test_a_three_key_grid_draws_pooled_heatmaps_and_the_pinned_mpc_loses_nothing(tmp_path):
+    from cosim.results_store import read_table
+    from cosim.study_report import Frame, heatmap_grid
+
+    path = write(tmp_path, PINNED)
+    out = tmp_path / "out"
+    assert main(["batch", str(path), "--out", str(out), "--workers", "1", "--heatmap", "failed,max_abs_ey"]) == 0
+    for metric in ("failed", "max_abs_ey"):
+        assert (out / f"heatmap_nominal_{metric}.png").stat().st_size > 5000
+    f = Frame.from_table(read_table(out))
+    assert f.n == 20
+    # the MPC runs no SAC policy: at every point its episode is the same at seed 0 and seed 1
+    every = f.where(variant="mpc_every_seed")
+    for key in ("rmse_ey", "max_abs_ey", "mean_abs_delta"):
+        by_seed = [every.where(**{"controller.sac.seed": s})[key].tolist() for s in (0, 1)]
+        assert by_seed[0] == by_seed[1] == f.where(variant="mpc")[key].tolist()
+    # the heatmap of sac pools its two seeds: the mean of the two seeds' max|e_y| at each (v, μ)
+    _, _, z = heatmap_grid(f, ("vehicle.vx_mps", "road.mu"), "max_abs_ey")
+    sac = f.where(variant="sac", **{"vehicle.vx_mps": 20.0, "road.mu": 1.0})
+    assert sac.n == 2 and z["sac"][1, 1] == pytest.approx(np.mean([float(v) for v in sac["max_abs_ey"]]))

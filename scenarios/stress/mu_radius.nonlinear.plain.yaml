@@ -1,12 +1,14 @@
 # Stress map (scenarios/stress/README.md): μ on the bend × bend radius at 15 m/s,
-# nonlinear plant, adapted MPC off (controller.mpc.v2x_adapted: false). SAC seed 0.
+# nonlinear plant, adapted MPC off (controller.mpc.v2x_adapted: false).
+# SAC seeds 0-4 (controller.sac.seed, the third grid key; the MPC, which runs no policy, is
+# pinned to seed 0); the heatmaps pool the seeds.
 # Run: cosim batch scenarios/stress/mu_radius.nonlinear.plain.yaml --out runs/stress/mu_radius.nonlinear.plain --workers 1 --heatmap failed,max_abs_ey
 name: mu_radius-nonlinear-plain
 seed: 0
 scenarios: [curve.yaml]
 set: {plant.model: nonlinear, controller.mpc.v2x_adapted: false}
 variants:
-  mpc: {controller.kind: mpc}
+  mpc: {controller.kind: mpc, controller.sac.seed: 0}  # pinned: runs at seed 0 only
   sac: {controller.kind: sac}
   hybrid/fixed: {controller.kind: hybrid, scheduler.kind: fixed}
   hybrid/state: {controller.kind: hybrid, scheduler.kind: state}
@@ -22,8 +24,10 @@ variants:
   filter/oracle: {controller.kind: filter, scheduler.kind: oracle}
 reference: hybrid/fixed
 grid:
+  controller.sac.seed: [0, 1, 2, 3, 4]  # first: seed 0's points keep the 2-D map's point numbers
   road.net: [sumo_nets/curve_r40.net.xml, sumo_nets/curve_r60.net.xml, sumo_nets/curve_r90.net.xml,
              sumo_nets/curve_r120.net.xml, sumo_nets/curve_r200.net.xml]
   road.weather.events.0.friction: [0.1, 0.2, 0.3, 0.45, 0.7]
 heatmap:
+  axes: [road.net, road.weather.events.0.friction]  # drawn; the seed axis is pooled
   limit: {speed: 15.0, radius: road.net, mu: road.weather.events.0.friction, margin: 0.2}
