@@ -1,6 +1,6 @@
 """The stress maps' summary and the suite's discriminating cases, from the studies' Parquet results.
 
-    python scenarios/stress/stress_report.py [--runs runs/stress] [--keep 1]
+    python scenarios/stress/stress_report.py [--runs runs/stress] [--keep 1] [--picks first|pooled]
 
 For every study file `scenarios/stress/<map>.<plant>.<mpc>.yaml` whose results are in
 `<runs>/<map>.<plant>.<mpc>/episodes.parquet` (`cosim batch ... --out` there): writes
@@ -9,6 +9,12 @@ holdable ones; the filter's interventions; every scheduler against fixed λ, pai
 applies the selection rule of `cosim.stress_select` (both tiers; `--keep` points per study and tier),
 writing each pick as `scenarios/stress/suite/<study>-p<point>.yaml` for scenarios/suite.yaml, and
 copies the studies' heatmaps here as `heatmap_<study>_<metric>.png` (64-colour palette PNGs).
+
+The studies have a third grid key, the SAC seed, pooled over (the map is `heatmap.axes`).
+The rule is applied twice: to every seed (`cosim.stress_select`: a variant fails at a map
+point if it fails in at least one seed) and to the rows at the first value of every key not
+drawn (seed 0: the 2-D maps the suite's picks were first made from). `--picks` says which
+of the two writes `suite/` (default `first`, the committed picks); the report gives both.
 """
 
 from __future__ import annotations
@@ -25,24 +31,57 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))
 
 from cosim.results_store import read_table  # noqa: E402
-from cosim.stress_select import demand_ratio, discriminating, family_pairs, near_limit, point_scenario  # noqa: E402
+from cosim.stats import wilson  # noqa: E402
+from cosim.stress_select import (  # noqa: E402
+    demand_ratio,
+    discriminating,
+    family_pairs,
+    map_points,
+    near_limit,
+    point_scenario,
+)
 from cosim.study import load_study  # noqa: E402
 from cosim.study_report import Frame, _float, _iv  # noqa: E402
 
 SCHEDULERS = ["fixed", "state", "v2x", "residual", "all", "oracle"]
 
 
+def _rows(f: Frame, mask) -> Frame:
+    return Frame({k: v[np.asarray(mask, dtype=bool)] for k, v in f.cols.items()})
+
+
+def first_slice(f: Frame, study) -> Frame:
+    """The rows at the first grid value of every grid key not drawn (seed 0): the 2-D map of one seed."""
+    axes = study.spec.heatmap_axes()
+    mask = np.ones(f.n, dtype=bool)
+    for key, values in study.spec.grid.items():
+        if key not in axes:
+            mask &= np.array([v == values[0] for v in f[key]], dtype=bool)
+    return _rows(f, mask)
+
+
+def _k_of_n(k: int, n: int) -> str:
+    e = wilson(k, n).as_dict()
+    return f"{k}/{n} ({_iv(e, pct=True)})"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=Path, default=HERE.parents[1] / "runs" / "stress")
     ap.add_argument("--keep", type=int, default=1)
+    ap.add_argument("--picks", choices=("first", "pooled"), default="first",
+                    help="which rule writes suite/: seed 0's rows (first, the committed picks) or every seed (pooled)")
     args = ap.parse_args(argv)
     lines = ["# Stress maps: summary", "",
              "Written by `python scenarios/stress/stress_report.py` from the studies' `episodes.parquet`. "
              "ρ = v²/(R μ g); holdable: ρ ≤ 1 − margin = 0.8. Failed = diverged (max|e_y| > 1 m) or errored. "
-             "Intervals: Wilson (rates), bootstrap (means, paired differences).", ""]
+             "Intervals: Wilson (rates), bootstrap (means, paired differences). Every study runs SAC seeds "
+             "0–4 (`controller.sac.seed`, a third grid key; the MPC, which runs no policy, at seed 0 only): "
+             "rates are over the seeds, paired differences are paired on (point, seed). \"Seed 0\" columns "
+             "are the same figures on the seed-0 rows alone (the maps as first run).", ""]
+    would = []  # (study, tier, pooled picks, seed-0 picks) where the two rules differ
     picks_out = []
-    pooled: list[tuple[Frame, set]] = []
+    pooled: list[tuple[Frame, set, Frame]] = []
     studies = sorted(HERE.glob("*.*.*.yaml"))
     if not any((args.runs / p.stem / "episodes.parquet").is_file() for p in studies):
         print(f"stress_report: no study results under {args.runs} (run the studies with `cosim batch ... --out` "
@@ -63,36 +102,48 @@ def main(argv: list[str] | None = None) -> int:
             metric = png.stem.rsplit("_", 1)[-1] if png.stem.endswith("failed") else "max_abs_ey"
             Image.open(png).convert("RGB").quantize(64).save(HERE / f"heatmap_{path.stem}_{metric}.png",
                                                              optimize=True)
-        limit, grid, numbers = study.spec.heatmap.limit, list(study.spec.grid), study.axis_numbers()
+        limit, numbers = study.spec.heatmap.limit, study.axis_numbers()
+        grid = list(study.spec.heatmap_axes())
+        f0 = first_slice(f, study)
+        mpoints = map_points(f, grid)
         ratio = {}
         for p in f.values("point"):
             first = int((f["point"] == p).nonzero()[0][0])
             ratio[p] = demand_ratio(limit, {k: f[k][first] for k in grid}, numbers)
         hold = {p for p, r in ratio.items() if r <= 1.0 - limit.margin}
-        pooled.append((Frame({**f.cols, "scenario": np.full(f.n, study.spec.name, dtype=object)}), hold))
+        tag = np.full(f.n, study.spec.name, dtype=object)
+        pooled.append((Frame({**f.cols, "scenario": tag}), hold, first_slice(Frame({**f.cols, "scenario": tag}),
+                                                                             study)))
+        nhold = sum(1 for _, values, _ in mpoints if demand_ratio(limit, values, numbers) <= 1.0 - limit.margin)
         lines += [f"## `{study.spec.name}`", "",
-                  f"{len(ratio)} points, {len(hold)} holdable; errors: {int((~f.ok).sum())} episodes.", "",
-                  "| variant | failed (all points) | failed (holdable) | worst max|e_y| holdable [m] "
-                  "| RMSE holdable, converged [m] |", "|---|---|---|---|---|"]
+                  f"{len(mpoints)} map points, {nhold} holdable, × {len(ratio) // len(mpoints)} SAC seeds "
+                  f"({f.n} episodes); errors: {int((~f.ok).sum())} episodes.", "",
+                  "| variant | failed (all points) | failed (holdable) | failed, seed 0 (all / holdable) "
+                  "| worst max|e_y| holdable [m] | RMSE holdable, converged [m] |", "|---|---|---|---|---|---|"]
         for v in f.values("variant"):
-            g = f.where(variant=v)
-            fail = ~g.converged
+            g, g0 = f.where(variant=v), f0.where(variant=v)
+            fail, fail0 = ~g.converged, ~g0.converged
             inh = np.array([p in hold for p in g["point"]], dtype=bool)
+            inh0 = np.array([p in hold for p in g0["point"]], dtype=bool)
             mx = _float(g["max_abs_ey"][g.ok & inh])
             rm = _float(g["rmse_ey"][g.converged & inh])
-            lines.append(f"| {v} | {int(fail.sum())}/{g.n} | {int((fail & inh).sum())}/{int(inh.sum())} | "
+            lines.append(f"| {v} | {_k_of_n(int(fail.sum()), g.n)} | "
+                         f"{_k_of_n(int((fail & inh).sum()), int(inh.sum()))} | "
+                         f"{int(fail0.sum())}/{g0.n} / {int((fail0 & inh0).sum())}/{int(inh0.sum())} | "
                          f"{np.nanmax(mx) if len(mx) else float('nan'):.3g} | "
                          f"{np.mean(rm) if len(rm) else float('nan'):.4f} |")
-        lines += ["", "Paired against fixed λ (same point), Δ = scheduler − fixed:", "",
-                  "| pair | points | Δfailed, all points | ΔRMSE all (converged pairs) [m] | Δfailed, holdable "
-                  "| ΔRMSE holdable [m] |", "|---|---|---|---|---|---|"]
+        lines += ["", "Paired against fixed λ (same point and seed), Δ = scheduler − fixed:", "",
+                  "| pair | pairs | Δfailed, all points | ΔRMSE all (converged pairs) [m] | Δfailed, holdable "
+                  "| ΔRMSE holdable [m] | Δfailed, seed 0 |", "|---|---|---|---|---|---|---|"]
         for fam in ("hybrid", "filter"):
             every = family_pairs(f, fam, SCHEDULERS)
             held = {p["a"]: p for p in family_pairs(f, fam, SCHEDULERS, points=hold)}
+            zero = {p["a"]: p for p in family_pairs(f0, fam, SCHEDULERS)}
             for p in every:
-                h = held[p["a"]]
+                h, z = held[p["a"]], zero[p["a"]]
                 lines.append(f"| {p['a']} − {p['b']} | {p['failed']['n']} | {_iv(p['failed'], pct=True)} | "
-                             f"{_iv(p['rmse_ey'], 5)} | {_iv(h['failed'], pct=True)} | {_iv(h['rmse_ey'], 5)} |")
+                             f"{_iv(p['rmse_ey'], 5)} | {_iv(h['failed'], pct=True)} | {_iv(h['rmse_ey'], 5)} | "
+                             f"{_iv(z['failed'], pct=True)} |")
         filt = [v for v in f.values("variant") if v.startswith("filter/")]
         if filt:
             lines += ["", "Safety filter, per episode (mean; max |δ−δ_SAC| over them): at the holdable points "
@@ -114,27 +165,49 @@ def main(argv: list[str] | None = None) -> int:
                                  f"{np.mean(c['filter_backup_used']):.1f} | "
                                  f"{np.mean(c['filter_intervention_mean_abs']):.4f} | "
                                  f"{np.max(c['filter_intervention_max_abs']):.3f} |")
-        split = []  # every point where the variants disagree (some fail, some hold), holdable or not
-        for p in sorted(ratio, key=ratio.get):
-            g = f.where(point=p)
-            fails = [v for v in g.values("variant") if (~g.where(variant=v).converged).any()]
-            if 0 < len(fails) < len(g.values("variant")):
-                first = int((f["point"] == p).nonzero()[0][0])
-                where = ", ".join(f"{k}={f[k][first]}" for k in grid)
-                split.append(f"| {p} | {where} | {ratio[p]:.3f} | {', '.join(fails)} |")
-        lines += ["", "Points where the variants disagree (some fail, the others hold):", ""]
+        split, seeds_split = [], []  # map points where the variants disagree; where the seeds do
+        failed = ~f.converged
+        for point, values, rows in sorted(mpoints, key=lambda m: (demand_ratio(limit, m[1], numbers), m[0])):
+            counts = [(v, int((failed & rows & (f["variant"] == v)).sum()), int((rows & (f["variant"] == v)).sum()))
+                      for v in f.values("variant")]
+            fails = [(v, k, n) for v, k, n in counts if k]
+            where = ", ".join(f"{k}={v}" for k, v in values.items())
+            rho = demand_ratio(limit, values, numbers)
+            if 0 < len(fails) < len(counts):
+                split.append(f"| {point} | {where} | {rho:.3f} | {', '.join(f'{v} {k}/{n}' for v, k, n in fails)} |")
+            mixed = [(v, k, n) for v, k, n in counts if 0 < k < n]
+            if mixed:
+                seeds_split.append(f"| {point} | {where} | {rho:.3f} | "
+                                   f"{', '.join(f'{v} {_k_of_n(k, n)}' for v, k, n in mixed)} |")
+        lines += ["", "Map points where the variants disagree (some fail in at least one seed, the others hold in "
+                  "every seed); failing: failed seeds / seeds:", ""]
         lines += (["| point | values | ρ | failing |", "|---|---|---|---|", *split] if split else ["none"])
-        picks = discriminating(f, limit, grid, numbers, keep=args.keep)
-        near = near_limit(f, limit, grid, numbers, keep=args.keep)
+        lines += ["", "Map points where the seeds disagree (a variant fails in some seeds and holds in the others; "
+                  "failure rate over the seeds, Wilson 95 %):", ""]
+        lines += (["| point | values | ρ | variants |", "|---|---|---|---|", *seeds_split] if seeds_split
+                  else ["none"])
+        rule = {"pooled": (discriminating(f, limit, grid, numbers, keep=args.keep),
+                           near_limit(f, limit, grid, numbers, keep=args.keep)),
+                "first": (discriminating(f0, limit, grid, numbers, keep=args.keep),
+                          near_limit(f0, limit, grid, numbers, keep=args.keep))}
+        picks, near = rule[args.picks]
         base = yaml.safe_load((path.parent / study.spec.scenarios[0]).read_text())
 
         def said(ps):
             return ", ".join(f"point {p.point} ({', '.join(f'{k}={v}' for k, v in p.values.items())}, "
                              f"ρ = {p.ratio:.3f}; failing: {', '.join(p.failing)})" for p in ps)
 
-        lines += ["", "Selection rule, tier 1 (holdable, ρ ≤ 0.8, a variant fails): "
-                  + (said(picks) or "none"),
-                  "", "Tier 2 (near the limit, 0.8 < ρ ≤ 1, the variants disagree): " + (said(near) or "none"), ""]
+        for tier in (0, 1):
+            if [p.point for p in rule["pooled"][tier]] != [p.point for p in rule["first"][tier]]:
+                would.append((study.spec.name, tier + 1, said(rule["pooled"][tier]) or "none",
+                              said(rule["first"][tier]) or "none"))
+        lines += ["", "Selection rule, tier 1 (holdable, ρ ≤ 0.8, a variant fails in at least one seed): "
+                  + (said(rule["pooled"][0]) or "none"),
+                  "", "Tier 2 (near the limit, 0.8 < ρ ≤ 1, the variants disagree): "
+                  + (said(rule["pooled"][1]) or "none"),
+                  "", "The same rule on the seed-0 rows alone: tier 1 " + (said(rule["first"][0]) or "none")
+                  + "; tier 2 " + (said(rule["first"][1]) or "none") + ".",
+                  "", f"`suite/` is written from the {'every-seed' if args.picks == 'pooled' else 'seed-0'} picks.", ""]
         for tier, ps in (("", picks), ("near-", near)):
             for p in ps:
                 name = f"stress_{tier}{study.spec.name}-p{p.point}"
@@ -146,22 +219,39 @@ def main(argv: list[str] | None = None) -> int:
                 target.write_text(header + yaml.safe_dump(data, sort_keys=False, allow_unicode=True))
                 picks_out.append(target)
     if pooled:
-        every = Frame({k: np.concatenate([g.cols[k] for g, _ in pooled]) for k in pooled[0][0].cols
-                       if all(k in g.cols for g, _ in pooled)})
-        held = np.concatenate([[p in h for p in g["point"]] for g, h in pooled]).astype(bool)
-        holdf = Frame({k: v[held] for k, v in every.cols.items()})
+        def concat(frames):
+            return Frame({k: np.concatenate([g.cols[k] for g in frames]) for k in frames[0].cols
+                          if all(k in g.cols for g in frames)})
+
+        every = concat([g for g, _, _ in pooled])
+        held = np.concatenate([[p in h for p in g["point"]] for g, h, _ in pooled]).astype(bool)
+        holdf = _rows(every, held)
+        zero = concat([z for _, _, z in pooled])
+        zheld = _rows(zero, np.concatenate([[p in h for p in z["point"]] for _, h, z in pooled]).astype(bool))
         head = ["## Pooled over the studies below", "",
-                f"Every scheduler against fixed λ, paired on (study, point): {len(pooled)} studies; "
-                "Δ = scheduler − fixed.", "",
+                f"Every scheduler against fixed λ, paired on (study, point, seed): {len(pooled)} studies; "
+                "Δ = scheduler − fixed. Seed 0: the same on the seed-0 rows alone (the maps as first run).", "",
                 "| pair | pairs | Δfailed, all points | ΔRMSE all (converged pairs) [m] | holdable pairs "
-                "| Δfailed, holdable | ΔRMSE holdable [m] |", "|---|---|---|---|---|---|---|"]
+                "| Δfailed, holdable | ΔRMSE holdable [m] | seed 0: Δfailed, all | seed 0: Δfailed, holdable |",
+                "|---|---|---|---|---|---|---|---|---|"]
         for fam in ("hybrid", "filter"):
             h = {p["a"]: p for p in family_pairs(holdf, fam, SCHEDULERS)}
+            z = {p["a"]: p for p in family_pairs(zero, fam, SCHEDULERS)}
+            zh = {p["a"]: p for p in family_pairs(zheld, fam, SCHEDULERS)}
             for p in family_pairs(every, fam, SCHEDULERS):
                 q = h[p["a"]]
                 head.append(f"| {p['a']} − {p['b']} | {p['failed']['n']} | {_iv(p['failed'], pct=True)} | "
                             f"{_iv(p['rmse_ey'], 5)} | {q['failed']['n']} | {_iv(q['failed'], pct=True)} | "
-                            f"{_iv(q['rmse_ey'], 5)} |")
+                            f"{_iv(q['rmse_ey'], 5)} | {_iv(z[p['a']]['failed'], pct=True)} | "
+                            f"{_iv(zh[p['a']]['failed'], pct=True)} |")
+        head += ["", "## The selection rule over five seeds", ""]
+        if would:
+            head += ["The rule on every seed (a variant fails at a map point if it fails in at least one seed) "
+                     "picks differently from the rule on seed 0 alone (the committed picks in `suite/`) here:", "",
+                     "| study | tier | every seed (would-be picks) | seed 0 (committed) |", "|---|---|---|---|"]
+            head += [f"| {s_} | {t} | {a} | {b} |" for s_, t, a, b in would]
+        else:
+            head += ["The rule on every seed picks the same points as on seed 0 alone (the committed picks)."]
         lines[4:4] = head + [""]
     (HERE / "report.md").write_text("\n".join(lines) + "\n")
     for t in picks_out:
