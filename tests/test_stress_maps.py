@@ -282,3 +282,31 @@ def test_the_stress_report_without_results_writes_nothing(tmp_path, capsys):
     assert "no study results" in capsys.readouterr().err
     assert {p: p.read_bytes() for p in before} == before
     assert sorted((here / "suite").glob("stress_*.yaml")) == sorted(p for p in before if p.suffix == ".yaml")
+
+
+def test_the_stress_report_reproduces_the_committed_picks_from_the_committed_results(tmp_path):
+    """From `scenarios/stress/results` (5 seeds, or seed 0 for a study not yet rerun), `--picks first` reads the
+    seed-0 rows and must write the committed suite cases byte for byte; without --write-suite nothing is written."""
+    import importlib.util
+    import shutil
+
+    here = ROOT / "scenarios" / "stress"
+    copy = tmp_path / "scenarios" / "stress"
+    shutil.copytree(here, copy, ignore=shutil.ignore_patterns("*.png"))
+    (tmp_path / "sumo_nets").symlink_to(ROOT / "sumo_nets")
+    spec = importlib.util.spec_from_file_location("stress_report_copy", copy / "stress_report.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    committed = sorted(p.name for p in (here / "suite").glob("stress_*.yaml"))
+    (copy / "report.md").unlink()
+    assert module.main(["--runs", str(copy / "results")]) == 0
+    assert (copy / "report.md").read_text() == (here / "report.md").read_text()
+    assert sorted(p.name for p in (copy / "suite").glob("stress_*.yaml")) == committed and committed
+    for p in (copy / "suite").glob("stress_*.yaml"):
+        p.unlink()
+    assert module.main(["--runs", str(copy / "results"), "--write-suite", "--picks", "first"]) == 0
+    written = sorted(p.name for p in (copy / "suite").glob("stress_*.yaml"))
+    for name in committed:
+        assert (copy / "suite" / name).read_bytes() == (here / "suite" / name).read_bytes()
+    # the only other picks come from the studies added after the suite was picked (the adapted high-speed map)
+    assert all("speed_mu_high-" in n and "-adapted-" in n for n in set(written) - set(committed))

@@ -1,20 +1,24 @@
 """The stress maps' summary and the suite's discriminating cases, from the studies' Parquet results.
 
-    python scenarios/stress/stress_report.py [--runs runs/stress] [--keep 1] [--picks first|pooled]
+    python scenarios/stress/stress_report.py [--runs runs/stress] [--keep 1] [--picks first|pooled] [--write-suite]
 
 For every study file `scenarios/stress/<map>.<plant>.<mpc>.yaml` whose results are in
 `<runs>/<map>.<plant>.<mpc>/episodes.parquet` (`cosim batch ... --out` there): writes
 `scenarios/stress/report.md` (failures and max|e_y| per variant, all points and the
 holdable ones; the filter's interventions; every scheduler against fixed λ, paired) and
 applies the selection rule of `cosim.stress_select` (both tiers; `--keep` points per study and tier),
-writing each pick as `scenarios/stress/suite/<study>-p<point>.yaml` for scenarios/suite.yaml, and
-copies the studies' heatmaps here as `heatmap_<study>_<metric>.png` (64-colour palette PNGs).
+comparing each pick, as the scenario `scenarios/stress/suite/<study>-p<point>.yaml` it would be, with
+the committed suite cases (which scenarios/suite.yaml and the ablation name), and copies the
+studies' heatmaps here as `heatmap_<study>_<metric>.png` (64-colour palette PNGs). Only with
+`--write-suite` does it replace `suite/stress_*.yaml` by the picks (a change there cascades into
+the suite and its ablation, so it is a decision, not a side effect of a report).
 
 The studies have a third grid key, the SAC seed, pooled over (the map is `heatmap.axes`).
 The rule is applied twice: to every seed (`cosim.stress_select`: a variant fails at a map
 point if it fails in at least one seed) and to the rows at the first value of every key not
 drawn (seed 0: the 2-D maps the suite's picks were first made from). `--picks` says which
-of the two writes `suite/` (default `first`, the committed picks); the report gives both.
+of the two `--write-suite` writes (default `first`, the rule the committed picks came from);
+the report gives both.
 """
 
 from __future__ import annotations
@@ -50,12 +54,18 @@ def _rows(f: Frame, mask) -> Frame:
     return Frame({k: v[np.asarray(mask, dtype=bool)] for k, v in f.cols.items()})
 
 
+def missing_keys(f: Frame, study) -> list[str]:
+    """Grid keys of the study file that the table has no column for: results of the study before the key
+    was added (the seed-0 maps), whose rows are all at the key's first value (the default they ran with)."""
+    return [k for k in study.spec.grid if k not in f.cols]
+
+
 def first_slice(f: Frame, study) -> Frame:
     """The rows at the first grid value of every grid key not drawn (seed 0): the 2-D map of one seed."""
     axes = study.spec.heatmap_axes()
     mask = np.ones(f.n, dtype=bool)
     for key, values in study.spec.grid.items():
-        if key not in axes:
+        if key not in axes and key in f.cols:
             mask &= np.array([v == values[0] for v in f[key]], dtype=bool)
     return _rows(f, mask)
 
@@ -70,7 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=Path, default=HERE.parents[1] / "runs" / "stress")
     ap.add_argument("--keep", type=int, default=1)
     ap.add_argument("--picks", choices=("first", "pooled"), default="first",
-                    help="which rule writes suite/: seed 0's rows (first, the committed picks) or every seed (pooled)")
+                    help="which rule's picks --write-suite writes: seed 0's rows (first) or every seed (pooled)")
+    ap.add_argument("--write-suite", action="store_true", help="replace suite/stress_*.yaml by the picks")
     args = ap.parse_args(argv)
     lines = ["# Stress maps: summary", "",
              "Written by `python scenarios/stress/stress_report.py` from the studies' `episodes.parquet`. "
@@ -80,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
              "rates are over the seeds, paired differences are paired on (point, seed). \"Seed 0\" columns "
              "are the same figures on the seed-0 rows alone (the maps as first run).", ""]
     would = []  # (study, tier, pooled picks, seed-0 picks) where the two rules differ
-    picks_out = []
+    older = []  # studies whose results predate a grid key (seed 0 only)
     pooled: list[tuple[Frame, set, Frame]] = []
     studies = sorted(HERE.glob("*.*.*.yaml"))
     if not any((args.runs / p.stem / "episodes.parquet").is_file() for p in studies):
@@ -88,9 +99,8 @@ def main(argv: list[str] | None = None) -> int:
               "there, or pass --runs scenarios/stress/results for the committed ones); nothing written",
               file=sys.stderr)
         return 2
-    (HERE / "suite").mkdir(exist_ok=True)
-    for old in (HERE / "suite").glob("stress_*.yaml"):  # the picks are the rule's output: none survive a rerun
-        old.unlink()
+    committed = {p.name: p.read_text() for p in sorted((HERE / "suite").glob("stress_*.yaml"))}
+    made: dict[str, dict[str, str]] = {"first": {}, "pooled": {}}  # rule -> file name -> text
     for path in studies:
         study = load_study(path)
         out = args.runs / path.stem
@@ -115,7 +125,12 @@ def main(argv: list[str] | None = None) -> int:
         pooled.append((Frame({**f.cols, "scenario": tag}), hold, first_slice(Frame({**f.cols, "scenario": tag}),
                                                                              study)))
         nhold = sum(1 for _, values, _ in mpoints if demand_ratio(limit, values, numbers) <= 1.0 - limit.margin)
+        missing = missing_keys(f, study)
+        if missing:
+            older.append(study.spec.name)
         lines += [f"## `{study.spec.name}`", "",
+                  *([f"**Not yet rerun over {', '.join(missing)}**: these are the results of the study before "
+                     f"that grid key was added, every row at its first value (seed 0).", ""] if missing else []),
                   f"{len(mpoints)} map points, {nhold} holdable, × {len(ratio) // len(mpoints)} SAC seeds "
                   f"({f.n} episodes); errors: {int((~f.ok).sum())} episodes.", "",
                   "| variant | failed (all points) | failed (holdable) | failed, seed 0 (all / holdable) "
@@ -190,7 +205,6 @@ def main(argv: list[str] | None = None) -> int:
                            near_limit(f, limit, grid, numbers, keep=args.keep)),
                 "first": (discriminating(f0, limit, grid, numbers, keep=args.keep),
                           near_limit(f0, limit, grid, numbers, keep=args.keep))}
-        picks, near = rule[args.picks]
         base = yaml.safe_load((path.parent / study.spec.scenarios[0]).read_text())
 
         def said(ps):
@@ -207,17 +221,16 @@ def main(argv: list[str] | None = None) -> int:
                   + (said(rule["pooled"][1]) or "none"),
                   "", "The same rule on the seed-0 rows alone: tier 1 " + (said(rule["first"][0]) or "none")
                   + "; tier 2 " + (said(rule["first"][1]) or "none") + ".",
-                  "", f"`suite/` is written from the {'every-seed' if args.picks == 'pooled' else 'seed-0'} picks.", ""]
-        for tier, ps in (("", picks), ("near-", near)):
-            for p in ps:
-                name = f"stress_{tier}{study.spec.name}-p{p.point}"
-                data = point_scenario(base, study.spec.set, p, name)
-                target = HERE / "suite" / f"{name}.yaml"
-                header = (f"# Picked by scenarios/stress/stress_report.py (rule: cosim/stress_select.py, tier "
-                          f"{2 if tier else 1}) from study {path.name}, point {p.point}:\n# rho = v^2/(R mu g) = "
-                          f"{p.ratio:.3f}; failing there: {', '.join(p.failing)}.\n")
-                target.write_text(header + yaml.safe_dump(data, sort_keys=False, allow_unicode=True))
-                picks_out.append(target)
+                  ""]
+        for which, (ps1, ps2) in rule.items():
+            for tier, ps in (("", ps1), ("near-", ps2)):
+                for p in ps:
+                    name = f"stress_{tier}{study.spec.name}-p{p.point}"
+                    data = point_scenario(base, study.spec.set, p, name)
+                    header = (f"# Picked by scenarios/stress/stress_report.py (rule: cosim/stress_select.py, tier "
+                              f"{2 if tier else 1}) from study {path.name}, point {p.point}:\n# rho = v^2/(R mu g) = "
+                              f"{p.ratio:.3f}; failing there: {', '.join(p.failing)}.\n")
+                    made[which][f"{name}.yaml"] = header + yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
     if pooled:
         def concat(frames):
             return Frame({k: np.concatenate([g.cols[k] for g in frames]) for k in frames[0].cols
@@ -230,7 +243,9 @@ def main(argv: list[str] | None = None) -> int:
         zheld = _rows(zero, np.concatenate([[p in h for p in z["point"]] for _, h, z in pooled]).astype(bool))
         head = ["## Pooled over the studies below", "",
                 f"Every scheduler against fixed λ, paired on (study, point, seed): {len(pooled)} studies; "
-                "Δ = scheduler − fixed. Seed 0: the same on the seed-0 rows alone (the maps as first run).", "",
+                "Δ = scheduler − fixed. Seed 0: the same on the seed-0 rows alone (the maps as first run)."
+                + (f" {len(older)} of them have seed 0 only (not yet rerun over the seeds): "
+                   + ", ".join(f"`{o}`" for o in older) + "." if older else ""), "",
                 "| pair | pairs | Δfailed, all points | ΔRMSE all (converged pairs) [m] | holdable pairs "
                 "| Δfailed, holdable | ΔRMSE holdable [m] | seed 0: Δfailed, all | seed 0: Δfailed, holdable |",
                 "|---|---|---|---|---|---|---|---|---|"]
@@ -252,10 +267,34 @@ def main(argv: list[str] | None = None) -> int:
             head += [f"| {s_} | {t} | {a} | {b} |" for s_, t, a, b in would]
         else:
             head += ["The rule on every seed picks the same points as on seed 0 alone (the committed picks)."]
+
+        def status(name: str, which: str) -> str:
+            if name not in made[which]:
+                return "—"
+            if name not in committed:
+                return "picked, not in `suite/` (new)"
+            return "picked, identical" if made[which][name] == committed[name] else "picked, differs from `suite/`"
+
+        names = sorted(set(committed) | set(made["first"]) | set(made["pooled"]))
+        head += ["", "Each pick as a suite case, against the committed `suite/` (which `scenarios/suite.yaml` and the "
+                 "ablation name; `--write-suite` replaces it, from the `--picks` rule):", "",
+                 "| suite case | in `suite/` | seed-0 rule | every-seed rule |", "|---|---|---|---|"]
+        head += [f"| `{n}` | {'yes' if n in committed else 'no'} | {status(n, 'first')} | {status(n, 'pooled')} |"
+                 for n in names]
         lines[4:4] = head + [""]
     (HERE / "report.md").write_text("\n".join(lines) + "\n")
-    for t in picks_out:
-        print(t.relative_to(HERE.parent))
+    if args.write_suite:
+        (HERE / "suite").mkdir(exist_ok=True)
+        for old in (HERE / "suite").glob("stress_*.yaml"):  # the picks are the rule's output: none survive
+            old.unlink()
+        for name, text in made[args.picks].items():
+            (HERE / "suite" / name).write_text(text)
+            print(f"stress/suite/{name}")
+    else:
+        for name in sorted(made[args.picks]):
+            same = committed.get(name) == made[args.picks][name]
+            print(f"stress/suite/{name}: {'in suite/' if same else 'NOT in suite/ as picked'} (not written; "
+                  "--write-suite writes the picks)")
     return 0
 
 
