@@ -258,14 +258,28 @@ def test_sigint_to_a_split_run_ends_both_processes_keeps_the_partial_run(tmp_pat
            "--set", "duration_s=120", "--set", "controller.kind=mpc"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
-    while not _children(proc.pid) and time.monotonic() < deadline:
+
+    def world_args() -> tuple[list[int], list[str]]:
+        """The world process and its command line, once it has one of its own (a child seen between fork and
+        exec still shows its parent's)."""
+        for pid in _children(proc.pid):
+            try:
+                args = Path(f"/proc/{pid}/cmdline").read_text().split("\0")
+            except OSError:
+                continue
+            if "--listen" in args and "--tls" in args:
+                return [pid], args
+        return [], []
+
+    world, args = world_args()
+    while not world and time.monotonic() < deadline:
         time.sleep(0.1)
-    world = _children(proc.pid)
+        world, args = world_args()
     assert world, "the world process did not start"
     from cosim.split import open_split_session
     from cosim.v2x_tls import role_files
 
-    args = Path(f"/proc/{world[0]}/cmdline").read_text().split("\0")  # the run's certificates: the same user's
+    # the run's certificates (the same user's), from the world's command line
     watcher = open_split_session(connect=[args[args.index("--listen") + 1]],
                                  tls=role_files(Path(args[args.index("--tls") + 1]), "ego"))
     try:  # the run is under way once the world serves the episode (its liveliness token is up)
