@@ -37,15 +37,12 @@ def _json(value: Any) -> str:
 
 
 def session_config(listen: Sequence[str] = (), connect: Sequence[str] = (), tls: TlsFiles | None = None,
-                   access_control: Mapping[str, Any] | None = None, low_latency: bool = False) -> zenoh.Config:
+                   access_control: Mapping[str, Any] | None = None) -> zenoh.Config:
     """Zenoh peer config: explicit endpoints, multicast scouting off, no scouting delay.
 
     ``tls``: the ``tls/`` endpoints present ``tls.cert`` (listening and connecting alike) and
     accept only a peer whose certificate ``tls.ca`` signed (``enable_mtls``). ``access_control``:
     Zenoh's ``access_control`` section (rules, subjects, policies), as a plain mapping.
-    ``low_latency``: Zenoh's low-latency unicast transport (each put written to the link by the
-    putting thread, no batching task between; QoS priorities off, which it requires). Both ends
-    of a link must set it.
     """
     config = zenoh.Config()
     config.insert_json5("mode", '"peer"')
@@ -60,9 +57,6 @@ def session_config(listen: Sequence[str] = (), connect: Sequence[str] = (), tls:
         config.insert_json5("transport/link/tls", _json(link))
     if access_control is not None:
         config.insert_json5("access_control", _json(dict(access_control)))
-    if low_latency:
-        config.insert_json5("transport/unicast/lowlatency", "true")
-        config.insert_json5("transport/unicast/qos/enabled", "false")
     return config
 
 
@@ -74,14 +68,14 @@ RUNTIME = "(rx: (worker_threads: 1))"
 
 
 def open_session(listen: Sequence[str] = (), connect: Sequence[str] = (), tls: TlsFiles | None = None,
-                 access_control: Mapping[str, Any] | None = None, low_latency: bool = False) -> zenoh.Session:
+                 access_control: Mapping[str, Any] | None = None) -> zenoh.Session:
     """Open a peer session; a :class:`V2XError` names the endpoints if Zenoh refuses.
 
     The process's first session starts Zenoh's runtimes with `RUNTIME`, unless the user set ZENOH_RUNTIME.
     """
     os.environ.setdefault("ZENOH_RUNTIME", RUNTIME)
     try:
-        return zenoh.open(session_config(listen, connect, tls, access_control, low_latency))
+        return zenoh.open(session_config(listen, connect, tls, access_control))
     except zenoh.ZError as exc:
         raise V2XError(f"cannot open Zenoh session (listen={list(listen)}, connect={list(connect)}): {exc}") from None
 
