@@ -8,7 +8,6 @@ the peer is not connected yet.
 
 from __future__ import annotations
 
-import os
 import socket
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -60,20 +59,9 @@ def session_config(listen: Sequence[str] = (), connect: Sequence[str] = (), tls:
     return config
 
 
-# Zenoh's receive runtime on one worker thread (ZENOH_RUNTIME, read when a process opens its first session; on
-# this 2-core machine its default is 2, every other runtime already has 1). A co-simulation's bus is driven in
-# lockstep (split mode: two processes on one core handing each step back and forth), so a second receive worker
-# only adds wake-ups; measured in benchmarks/RESULTS.md ("Step throughput").
-RUNTIME = "(rx: (worker_threads: 1))"
-
-
 def open_session(listen: Sequence[str] = (), connect: Sequence[str] = (), tls: TlsFiles | None = None,
                  access_control: Mapping[str, Any] | None = None) -> zenoh.Session:
-    """Open a peer session; a :class:`V2XError` names the endpoints if Zenoh refuses.
-
-    The process's first session starts Zenoh's runtimes with `RUNTIME`, unless the user set ZENOH_RUNTIME.
-    """
-    os.environ.setdefault("ZENOH_RUNTIME", RUNTIME)
+    """Open a peer session; a :class:`V2XError` names the endpoints if Zenoh refuses."""
     try:
         return zenoh.open(session_config(listen, connect, tls, access_control))
     except zenoh.ZError as exc:

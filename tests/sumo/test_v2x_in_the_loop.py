@@ -341,17 +341,12 @@ def test_markers_from_a_second_world_certificate_holder_are_counted_and_fail_the
                 time.sleep(0.05)
 
     def inject():
-        import zenoh
-
         with open_rogue() as rogue:  # the ACL hides the world's token from it: the ego's session looks
             while not list(session.liveliness().get("cosim/wet_curve-0/alive/world", timeout=1.0)):
                 time.sleep(0.05)
             time.sleep(0.5)  # into the run
-            # BLOCK, as the bus's own publishers: every marker reaches the ego (Zenoh's default DROP may lose
-            # some of a burst in transit, which could only weaken the attack)
             for k in range(injected):
-                rogue.put(step_key("wet_curve-0"), msgspec.msgpack.encode(StepMarker(k, {})),
-                          congestion_control=zenoh.CongestionControl.BLOCK)
+                rogue.put(step_key("wet_curve-0"), msgspec.msgpack.encode(StepMarker(k, {})))
             time.sleep(0.5)
 
     try:
