@@ -13,6 +13,7 @@ mapping in its library; a road kind is its config class in `RoadConfig`.
 
 from __future__ import annotations
 
+import copy
 import itertools
 from dataclasses import dataclass
 from pathlib import Path
@@ -229,26 +230,31 @@ def apply_override(data: dict[str, Any], item: str) -> None:
         value = parse_yaml(raw, f"--set {key}") if raw != "" else ""
     except CosimError:
         raise CosimError(f"--set {item!r}: the value is not valid YAML") from None
+    set_field(data, key, value, f"--set {item!r}")
+
+
+def set_field(data: dict[str, Any], dotted: str, value: Any, where: str) -> None:
+    """data[a][b][c] = value for dotted 'a.b.c' (sections created as needed); a number indexes an existing
+    list of the scenario, e.g. `road.weather.events.0.friction`. ``where`` starts every error line."""
+    parts = dotted.split(".")
+    if any(not p for p in parts):
+        raise CosimError(f"{where}: expected a dotted scenario field like plant.stiffness_scale, got {dotted!r}")
     node: Any = data
-    parts = key.split(".")
     for depth, part in enumerate(parts):
-        last = depth == len(parts) - 1
         if isinstance(node, list):
             if not part.isdigit() or int(part) >= len(node):
-                raise CosimError(f"--set {item!r}: {'.'.join(parts[:depth]) or part!r} is a list of {len(node)}; "
+                raise CosimError(f"{where}: {'.'.join(parts[:depth])} is a list of {len(node)}; "
                                  f"expected an index 0..{len(node) - 1}, got {part!r}")
-            index = int(part)
-            if last:
-                node[index] = value
-            else:
-                node = node[index]
-        elif isinstance(node, dict):
-            if last:
-                node[part] = value
-            else:
-                node = node.setdefault(part, {})
+            key: Any = int(part)
         else:
-            raise CosimError(f"--set {item!r}: {'.'.join(parts[:depth])!r} is a value, not a section")
+            key = part
+        if depth == len(parts) - 1:
+            node[key] = copy.deepcopy(value)
+            return
+        child = node[key] if isinstance(node, list) else node.setdefault(key, {})
+        if not isinstance(child, (dict, list)):
+            raise CosimError(f"{where}: {'.'.join(parts[:depth + 1])} is a value, not a section")
+        node = child
 
 
 def describe_error(exc: ValidationError) -> str:

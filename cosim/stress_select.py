@@ -100,7 +100,7 @@ def point_scenario(base: dict[str, Any], study_set: dict[str, Any], pick: Pick, 
     """The base scenario of the study with the study's `set` and the pick's grid values: a suite scenario."""
     import copy
 
-    from cosim.study import set_field
+    from cosim.scenario import set_field
 
     data = copy.deepcopy(base)
     data["name"] = name

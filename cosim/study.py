@@ -68,7 +68,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 from controllers.params import Params
 from cosim.batch import Cell, cell_hash
 from cosim.errors import CosimError
-from cosim.scenario import Scenario, describe_error, validate_scenario
+from cosim.scenario import Scenario, describe_error, set_field, validate_scenario
 
 Name = Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")]
 DISTRIBUTIONS = ("uniform", "normal", "log_uniform", "choice", "integers")
@@ -283,31 +283,6 @@ def net_radius(net: str, base_dir: Path) -> float:
     if kappa <= 0:
         raise CosimError(f"heatmap.limit.radius: {net} is straight (κ = 0 in {profile.name})")
     return 1.0 / kappa
-
-
-def set_field(data: dict[str, Any], dotted: str, value: Any, where: str) -> None:
-    """data[a][b][c] = value for dotted 'a.b.c' (sections created as needed); a number indexes an existing
-    list of the scenario, e.g. `road.weather.events.0.friction`."""
-    parts = dotted.split(".")
-    if any(not p for p in parts):
-        raise CosimError(f"{where}: expected a dotted scenario field like plant.stiffness_scale, got {dotted!r}")
-    node: Any = data
-    for depth, part in enumerate(parts):
-        last = depth == len(parts) - 1
-        if isinstance(node, list):
-            if not part.isdigit() or int(part) >= len(node):
-                raise CosimError(f"{where}: {'.'.join(parts[:depth])} is a list of {len(node)}; "
-                                 f"expected an index 0..{len(node) - 1}, got {part!r}")
-            key: Any = int(part)
-        else:
-            key = part
-        if last:
-            node[key] = copy.deepcopy(value)
-            return
-        child = node[key] if isinstance(node, list) else node.setdefault(key, {})
-        if not isinstance(child, (dict, list)):
-            raise CosimError(f"{where}: {part!r} of {dotted} is not a section")
-        node = child
 
 
 def _read_yaml(path: Path, what: str) -> dict[str, Any]:

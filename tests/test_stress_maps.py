@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from cosim.errors import CosimError
+from cosim.scenario import set_field
 from cosim.stress_select import demand_ratio, discriminating, family_pairs, map_points, near_limit, point_scenario
-from cosim.study import LimitLine, load_study, net_radius, set_field
+from cosim.study import LimitLine, load_study, net_radius
 from cosim.study_report import Frame, heatmap_grid, heatmaps, limit_curve, paired_failed
 
 ROOT = Path(__file__).resolve().parents[1]
