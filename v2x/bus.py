@@ -412,9 +412,11 @@ class BusSubscriber:
         return self._staging.last_markers
 
     def markers_unplaced(self) -> int:
-        """Markers (after staging what has arrived) for a step already claimed or outside the window."""
+        """Markers for no step the run claimed, after staging what has arrived: for a step already claimed or
+        outside the window, and those waiting for a step not claimed (called when the run is over, those are
+        for steps it never had)."""
         self._drain()
-        return self._staging.markers_unplaced
+        return self._staging.markers_unplaced + self._staging.markers_waiting()
 
     def release(self, now_s: float) -> list[Delivery]:
         """Messages whose delivery time is <= ``now_s``, in (delivery_time, source, seq) order."""

@@ -131,6 +131,10 @@ class StepStaging:
         # Clamp to what staging can hold so a mis-configured peer causes drops, not a deadlock.
         self.markers[marker.step] = {s: min(n, self.max_per_source) for s, n in marker.counts.items()}
 
+    def markers_waiting(self) -> int:
+        """Markers that arrived for steps in the window not claimed yet (at the end of a run: steps it never had)."""
+        return sum(self.marker_arrivals.values())
+
     def complete(self, step: int) -> bool:
         """True once the marker for ``step`` and every announced frame have arrived."""
         counts = self.markers.get(step)

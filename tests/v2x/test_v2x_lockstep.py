@@ -79,4 +79,7 @@ def test_every_marker_is_counted_once_and_one_off_the_lockstep_path_is_never_use
     assert [f.data for f in st.take(0)] == [b"x"]
     assert st.last_markers == 3 and st.markers_unplaced == 1
     st.add_marker(StepMarker(0, {}))  # late: for a step already taken
-    assert st.markers_unplaced == 2 and st.marker_arrivals == {}
+    assert st.markers_unplaced == 2 and st.marker_arrivals == {} and st.markers_waiting() == 0
+    st.add_marker(StepMarker(2, {}))  # early, for a step in the window that the run may never claim
+    st.add_marker(StepMarker(3, {}))
+    assert st.markers_unplaced == 2 and st.markers_waiting() == 2
