@@ -142,11 +142,15 @@ def split_access_control() -> dict:
 
 def open_split_session(listen: list[str] | None = None, connect: list[str] | None = None, tls=None):
     """A split-mode Zenoh session: mutual TLS with ``tls`` (:class:`v2x.sessions.TlsFiles`) and the roles' access
-    control; ``tls=None``: plain TCP (``--insecure``), no authentication."""
+    control; ``tls=None``: plain TCP (``--insecure``), no authentication.
+
+    Low-latency transport on both ends (`v2x.sessions.session_config`).
+    """
     from v2x.sessions import open_session
 
+
     return open_session(listen or [], connect or [], tls=tls,
-                        access_control=split_access_control() if tls is not None else None)
+                        access_control=split_access_control() if tls is not None else None, low_latency=True)
 
 
 def check_endpoint(option: str, endpoint: str, tls_dir, insecure: bool) -> None:

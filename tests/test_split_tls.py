@@ -53,7 +53,9 @@ def pair(tmp_path):
 
 
 def rogue_session(endpoint: str, tls, mode: str = "peer"):
-    config = session_config(connect=[endpoint], tls=tls)
+    """A rogue on the run's own transport settings (low latency, as `open_split_session`); the other rogues
+    below use Zenoh's defaults."""
+    config = session_config(connect=[endpoint], tls=tls, low_latency=True)
     config.insert_json5("mode", f'"{mode}"')
     return zenoh.open(config)
 

@@ -8,6 +8,7 @@ the peer is not connected yet.
 
 from __future__ import annotations
 
+import os
 import socket
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -36,12 +37,15 @@ def _json(value: Any) -> str:
 
 
 def session_config(listen: Sequence[str] = (), connect: Sequence[str] = (), tls: TlsFiles | None = None,
-                   access_control: Mapping[str, Any] | None = None) -> zenoh.Config:
+                   access_control: Mapping[str, Any] | None = None, low_latency: bool = False) -> zenoh.Config:
     """Zenoh peer config: explicit endpoints, multicast scouting off, no scouting delay.
 
     ``tls``: the ``tls/`` endpoints present ``tls.cert`` (listening and connecting alike) and
     accept only a peer whose certificate ``tls.ca`` signed (``enable_mtls``). ``access_control``:
     Zenoh's ``access_control`` section (rules, subjects, policies), as a plain mapping.
+    ``low_latency``: Zenoh's low-latency unicast transport (each put written to the link by the
+    putting thread, no batching task between; QoS priorities off, which it requires). Both ends
+    of a link must set it.
     """
     config = zenoh.Config()
     config.insert_json5("mode", '"peer"')
@@ -56,14 +60,28 @@ def session_config(listen: Sequence[str] = (), connect: Sequence[str] = (), tls:
         config.insert_json5("transport/link/tls", _json(link))
     if access_control is not None:
         config.insert_json5("access_control", _json(dict(access_control)))
+    if low_latency:
+        config.insert_json5("transport/unicast/lowlatency", "true")
+        config.insert_json5("transport/unicast/qos/enabled", "false")
     return config
 
 
+# Zenoh's receive runtime on one worker thread (ZENOH_RUNTIME, read when a process opens its first session; on
+# this 2-core machine its default is 2, every other runtime already has 1). A co-simulation's bus is driven in
+# lockstep (split mode: two processes on one core handing each step back and forth), so a second receive worker
+# only adds wake-ups; measured in benchmarks/RESULTS.md ("Step throughput").
+RUNTIME = "(rx: (worker_threads: 1))"
+
+
 def open_session(listen: Sequence[str] = (), connect: Sequence[str] = (), tls: TlsFiles | None = None,
-                 access_control: Mapping[str, Any] | None = None) -> zenoh.Session:
-    """Open a peer session; a :class:`V2XError` names the endpoints if Zenoh refuses."""
+                 access_control: Mapping[str, Any] | None = None, low_latency: bool = False) -> zenoh.Session:
+    """Open a peer session; a :class:`V2XError` names the endpoints if Zenoh refuses.
+
+    The process's first session starts Zenoh's runtimes with `RUNTIME`, unless the user set ZENOH_RUNTIME.
+    """
+    os.environ.setdefault("ZENOH_RUNTIME", RUNTIME)
     try:
-        return zenoh.open(session_config(listen, connect, tls, access_control))
+        return zenoh.open(session_config(listen, connect, tls, access_control, low_latency))
     except zenoh.ZError as exc:
         raise V2XError(f"cannot open Zenoh session (listen={list(listen)}, connect={list(connect)}): {exc}") from None
 
