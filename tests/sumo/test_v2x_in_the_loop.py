@@ -340,21 +340,35 @@ def test_markers_from_a_second_world_certificate_holder_are_counted_and_fail_the
                     raise
                 time.sleep(0.05)
 
-    def inject():
-        with open_rogue() as rogue:  # the ACL hides the world's token from it: the ego's session looks
-            while not list(session.liveliness().get("cosim/wet_curve-0/alive/world", timeout=1.0)):
-                time.sleep(0.05)
-            time.sleep(0.5)  # into the run
-            for k in range(injected):
-                rogue.put(step_key("wet_curve-0"), msgspec.msgpack.encode(StepMarker(k, {})))
-            time.sleep(0.5)
+    def world_with_rogue(rogue, at_step: int):
+        """RemoteWorld whose road, at ``at_step``, first lets the rogue put its burst: the attack lands at the same
+        point of every run, however fast the run goes (a sleep after the world came up may land after the end)."""
+        import zenoh
+
+        remote = RemoteWorld(session)
+
+        def factory(scenario, spec, stack):
+            env = remote(scenario, spec, stack)
+            advance = env.road.advance
+
+            def advance_after_the_burst(k):
+                if k == at_step:
+                    # BLOCK, as the bus's own publishers: every marker reaches the ego (Zenoh's default DROP may
+                    # lose some of a burst in transit, which could only weaken the attack)
+                    for m in range(injected):
+                        rogue.put(step_key("wet_curve-0"), msgspec.msgpack.encode(StepMarker(m, {})),
+                                  congestion_control=zenoh.CongestionControl.BLOCK)
+                return advance(k)
+
+            env.road.advance = advance_after_the_burst
+            return env
+
+        return factory
 
     try:
         sc = load_scenario(WET, over)
-        rogue = threading.Thread(target=inject, daemon=True)
-        rogue.start()
-        res = run_episode(sc, sc.episodes()[0], RemoteWorld(session))
-        rogue.join(timeout=30)
+        with open_rogue() as rogue:
+            res = run_episode(sc, sc.episodes()[0], world_with_rogue(rogue, at_step=10))
     finally:
         session.close()
         proc.wait(timeout=30)
