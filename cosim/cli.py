@@ -12,6 +12,12 @@ from pathlib import Path
 
 from cosim.errors import CosimError
 
+# One BLAS thread a process unless the user chose (OpenBLAS reads it when numpy loads, so it is set before
+# anything here imports numpy; study workers and `cosim world` inherit it). A study runs a cell per core, and in
+# the safety filter's set algebra a second BLAS thread only adds CPU: the same bytes, measured in
+# benchmarks/RESULTS.md ("BLAS threads").
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 
 def parse_seeds(text: str) -> list[int]:
     """'0-4' -> [0..4]; '0,2,3' -> [0, 2, 3]."""

@@ -286,8 +286,9 @@ def test_the_stress_report_without_results_writes_nothing(tmp_path, capsys):
 
 
 def test_the_stress_report_reproduces_the_committed_picks_from_the_committed_results(tmp_path):
-    """From `scenarios/stress/results` (5 seeds, or seed 0 for a study not yet rerun), `--picks first` reads the
-    seed-0 rows and must write the committed suite cases byte for byte; without --write-suite nothing is written."""
+    """From `scenarios/stress/results` (every study over SAC seeds 0-4) the rule read over every seed (the default
+    `--picks pooled`) must write the committed suite cases byte for byte, and no other; without --write-suite
+    nothing is written."""
     import importlib.util
     import shutil
 
@@ -305,9 +306,7 @@ def test_the_stress_report_reproduces_the_committed_picks_from_the_committed_res
     assert sorted(p.name for p in (copy / "suite").glob("stress_*.yaml")) == committed and committed
     for p in (copy / "suite").glob("stress_*.yaml"):
         p.unlink()
-    assert module.main(["--runs", str(copy / "results"), "--write-suite", "--picks", "first"]) == 0
-    written = sorted(p.name for p in (copy / "suite").glob("stress_*.yaml"))
+    assert module.main(["--runs", str(copy / "results"), "--write-suite"]) == 0
+    assert sorted(p.name for p in (copy / "suite").glob("stress_*.yaml")) == committed
     for name in committed:
         assert (copy / "suite" / name).read_bytes() == (here / "suite" / name).read_bytes()
-    # the only other picks come from the studies added after the suite was picked (the adapted high-speed map)
-    assert all("speed_mu_high-" in n and "-adapted-" in n for n in set(written) - set(committed))

@@ -16,9 +16,9 @@ the suite and its ablation, so it is a decision, not a side effect of a report).
 The studies have a third grid key, the SAC seed, pooled over (the map is `heatmap.axes`).
 The rule is applied twice: to every seed (`cosim.stress_select`: a variant fails at a map
 point if it fails in at least one seed) and to the rows at the first value of every key not
-drawn (seed 0: the 2-D maps the suite's picks were first made from). `--picks` says which
-of the two `--write-suite` writes (default `first`, the rule the committed picks came from);
-the report gives both.
+drawn (seed 0: the 2-D maps as first run, from which the first four picks were made). `--picks`
+says which of the two `--write-suite` writes (default `pooled`, every seed: the rule the committed
+picks come from); the report gives both.
 """
 
 from __future__ import annotations
@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=Path, default=HERE.parents[1] / "runs" / "stress")
     ap.add_argument("--keep", type=int, default=1)
-    ap.add_argument("--picks", choices=("first", "pooled"), default="first",
+    ap.add_argument("--picks", choices=("first", "pooled"), default="pooled",
                     help="which rule's picks --write-suite writes: seed 0's rows (first) or every seed (pooled)")
     ap.add_argument("--write-suite", action="store_true", help="replace suite/stress_*.yaml by the picks")
     args = ap.parse_args(argv)

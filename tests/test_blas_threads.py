@@ -1,0 +1,33 @@
+"""The command line runs numpy's BLAS on one thread a process unless the user set OPENBLAS_NUM_THREADS."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+PROBE = """
+import ctypes, sys
+import cosim.cli  # the entry point of `cosim`, before numpy
+assert "numpy" not in sys.modules, "cosim.cli imported numpy before it set the BLAS threads"
+import numpy  # loads its OpenBLAS, which reads the variable now; asked through its own C API
+blas = [line.split()[-1] for line in open("/proc/self/maps") if "openblas" in line]
+get = getattr(ctypes.CDLL(blas[0]), "scipy_openblas_get_num_threads64_", None) if blas else None
+print(get() if get is not None else "no-openblas-api")
+"""
+
+
+@pytest.mark.parametrize(("user", "threads"), [(None, "1"), ("2", "2")])
+def test_the_command_line_sets_one_blas_thread_unless_the_user_chose(user, threads):
+    if user is not None and (os.cpu_count() or 1) < int(user):
+        pytest.skip("OpenBLAS runs no more threads than the machine has CPUs")
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if user is not None:
+        env["OPENBLAS_NUM_THREADS"] = user
+    out = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    if out.stdout.split()[-1] == "no-openblas-api":
+        pytest.skip("this numpy's BLAS is not the bundled OpenBLAS")
+    assert out.stdout.split()[-1] == threads
