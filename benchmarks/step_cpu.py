@@ -6,8 +6,12 @@ process's `process_time` (Zenoh's runtime threads included). Split: this process
 process (`getrusage(RUSAGE_CHILDREN)` once it has exited). The wall rate is the step loop's own
 (`EpisodeResult.loop_s`) of the long episode. Each figure is the median of `--repeats`, and the
 V2X-off embedded run is measured in the same process as the baseline.
-Run: `python benchmarks/step_cpu.py [--repeats 5] [--modes off,embedded,split]`; compare two trees
-by running it with each on PYTHONPATH, interleaved.
+The warm-up is one short episode per mode, so the long episode still condenses the V2X-adapted MPC's
+(curvature, friction) cells it meets first (a process keeps them: `controllers.mpc.adapted_qp`), as a
+single `cosim run` does. `--warm` warms up with a long episode instead: the figures are then the
+step's cost with every cell the route needs already built (a study worker's steady state).
+Run: `python benchmarks/step_cpu.py [--repeats 5] [--modes off,embedded,split] [--warm]`; compare two
+trees by running it with each on PYTHONPATH, interleaved.
 """
 
 from __future__ import annotations
@@ -65,6 +69,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--modes", default="off,embedded,split")
+    parser.add_argument("--warm", action="store_true", help="warm up with a long episode (adapted MPC cells built)")
     args = parser.parse_args()
     modes = args.modes.split(",")
     from cosim.v2x_keys import Keyring
@@ -75,14 +80,15 @@ def main() -> None:
     rate: dict[str, list[float]] = {m: [] for m in modes}
     with one_core() as cpu:
         for m in modes:  # warm-up: first SUMO start, imports, first episode's caches
-            episode(SHORT, m, cpu, keys)
+            episode(LONG if args.warm else SHORT, m, cpu, keys)
         for _ in range(args.repeats):
             for m in modes:
                 c_long, wall = episode(LONG, m, cpu, keys)
                 c_short, _ = episode(SHORT, m, cpu, keys)
                 cpu_us[m].append((c_long - c_short) / (LONG - SHORT) * 1e6)
                 rate[m].append(LONG / wall)
-    print(f"wet_curve, hybrid, one core (CPU {cpu}), median of {args.repeats}:")
+    warm = "long warm-up (adapted cells built)" if args.warm else "short warm-up"
+    print(f"wet_curve, hybrid, one core (CPU {cpu}), {warm}, median of {args.repeats}:")
     for m in modes:
         c, r = statistics.median(cpu_us[m]), statistics.median(rate[m])
         print(f"  {m:<9} CPU {c:7.1f} us/step (min {min(cpu_us[m]):6.1f})  -> {1e6 / c:6.0f} steps/s of CPU;"
