@@ -21,7 +21,8 @@ import numpy as np
 
 from controllers.files import atomic_write
 from controllers.sac.checkpoints import actor_arrays, provenance_path, weights_path, write_json
-from controllers.sac.train import TrainConfig, _config_dict, _Progress, package_versions, save_checkpoint
+from controllers.sac.train import (TrainConfig, _config_dict, _Progress, package_versions, save_checkpoint,
+                                   silent_logger)
 from controllers.sac.world_features import LAYOUT
 from cosim.world_env import ENV_ID, WorldEnv, register_env
 
@@ -91,6 +92,7 @@ def train_world(seed: int, env_config: dict[str, Any], out_root: Path, config: T
         model = SAC("MlpPolicy", env, buffer_size=config.buffer_size, learning_starts=config.learning_starts,
                     batch_size=config.batch_size, policy_kwargs={"net_arch": list(config.net_arch)}, seed=seed,
                     device="cpu", verbose=0)
+    model.set_logger(silent_logger())
     callback = _Progress(seed, run_dir, config, wall_before)
     remaining = config.total_timesteps - model.num_timesteps
     if remaining > 0:

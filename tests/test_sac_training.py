@@ -11,7 +11,10 @@ from cosim.cli import main
 
 
 @pytest.mark.slow
-def test_smoke_training_checkpoints_resumes_and_exports(tmp_path):
+def test_smoke_training_checkpoints_resumes_and_exports(tmp_path, monkeypatch):
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # where SB3's default logger would make its folders
     out, wdir = tmp_path / "train", tmp_path / "weights"
     config = TrainConfig(total_timesteps=1600, checkpoint_every=800, log_every=400)
     (prov,) = train_seeds([0], out, config, workers=1, weights_dir=wdir, command="test")
@@ -25,6 +28,7 @@ def test_smoke_training_checkpoints_resumes_and_exports(tmp_path):
     provenance_path(0, wdir).unlink()
     (prov2,) = train_seeds([0], out, config, workers=1, weights_dir=wdir, command="test")
     assert prov2["resumed"] is True and prov2["num_timesteps"] == 1600
+    assert not list(tmp_path.glob("SB3-*"))  # training leaves no logger folders in the temp dir
 
 
 def test_train_cli_rejects_bad_seeds(capsys):

@@ -16,8 +16,12 @@ WET = str(ROOT / "scenarios" / "wet_curve.yaml")
 
 
 @pytest.mark.slow
-def test_world_training_checkpoints_resumes_exports_and_drives_as_sac(tmp_path):
+def test_world_training_checkpoints_resumes_exports_and_drives_as_sac(tmp_path, monkeypatch):
+    import tempfile
+
     from cosim.train_world import train_world, world_env_config
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # where SB3's default logger would make its folders
 
     out, wdir = tmp_path / "train", tmp_path / "weights"
     env_config = world_env_config([WET], ["duration_s=3.0"])
@@ -27,6 +31,7 @@ def test_world_training_checkpoints_resumes_exports_and_drives_as_sac(tmp_path):
     assert json.loads((out / "seed_0" / "checkpoint.json").read_text())["num_timesteps"] == 400  # the last one
     again = train_world(0, env_config, out, TrainConfig(total_timesteps=400, **small), wdir, command="test")
     assert again == first  # finished with this config: skipped
+    assert not list(tmp_path.glob("SB3-*"))  # training leaves no logger folders in the temp dir
     second = train_world(0, env_config, out, TrainConfig(total_timesteps=500, **small), wdir, command="test")
     assert second["resumed"] and second["num_timesteps"] == 500  # from the checkpoint at 400
     assert second["env_id"] == "cosim/World-v0" and second["config"]["env_config"] == env_config

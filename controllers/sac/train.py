@@ -44,6 +44,15 @@ class TrainConfig:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+def silent_logger():
+    """SB3's logger with no outputs, for `model.set_logger` before `learn`. With verbose=0 SB3's default logger
+    writes nothing either, but makes an empty `/tmp/SB3-<time>` folder at every `learn` call; progress is ours
+    (`progress.log`, `monitor.csv`)."""
+    from stable_baselines3.common.logger import Logger
+
+    return Logger(folder=None, output_formats=[])
+
+
 def package_versions() -> dict[str, str]:
     versions = {"python": platform.python_version()}
     for name in VERSIONED_PACKAGES:
@@ -176,6 +185,7 @@ def train_seed(
             device="cpu",
             verbose=0,
         )
+    model.set_logger(silent_logger())
     callback = _Progress(seed, run_dir, config, wall_before)
     remaining = config.total_timesteps - model.num_timesteps
     if remaining > 0:
