@@ -35,7 +35,8 @@ def split_rate(overrides: list[str], cpu: int | None) -> float:
 
     from cosim.v2x_keys import Keyring
 
-    keys = Path(tempfile.mkdtemp(prefix="cosim-keys-")) / "keys.json"
+    tmp = tempfile.TemporaryDirectory(prefix="cosim-keys-")  # the run's keys and TLS files: gone on return
+    keys = Path(tmp.name) / "keys.json"
     Keyring.generate(load_scenario("scenarios/wet_curve.yaml", overrides).v2x).save(keys)
     overrides = [*overrides, f"v2x.keys={keys}"]  # both processes hold the run's keys
     scenario = load_scenario("scenarios/wet_curve.yaml", overrides)

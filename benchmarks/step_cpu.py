@@ -74,7 +74,8 @@ def main() -> None:
     modes = args.modes.split(",")
     from cosim.v2x_keys import Keyring
 
-    keys = Path(tempfile.mkdtemp(prefix="cosim-keys-")) / "keys.json"
+    tmp = tempfile.TemporaryDirectory(prefix="cosim-keys-")  # the run's keys and TLS files: gone at exit
+    keys = Path(tmp.name) / "keys.json"
     Keyring.generate(load_scenario(SCENARIO).v2x).save(keys)
     cpu_us: dict[str, list[float]] = {m: [] for m in modes}
     rate: dict[str, list[float]] = {m: [] for m in modes}
