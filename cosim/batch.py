@@ -18,7 +18,6 @@ import contextlib
 import fcntl
 import json
 import os
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -74,9 +73,8 @@ def run_batch(cells: list[Cell], store: Path, workers: int = 2, desc: str = "cel
 
     Ctrl-C stops the workers and raises KeyboardInterrupt with every finished cell on disk.
     """
-    from tqdm import tqdm
-
     from cosim.backends import BACKENDS
+    from cosim.progress import progress_bar
 
     if backend not in BACKENDS:
         raise CosimError(f"--backend: expected one of {sorted(BACKENDS)}, got {backend!r}")
@@ -95,9 +93,7 @@ def run_batch(cells: list[Cell], store: Path, workers: int = 2, desc: str = "cel
                     docs[key] = doc
         todo = {k: c for k, c in unique.items() if k not in docs}
         failed = sum(1 for d in docs.values() if doc_errors(d))
-        bar = tqdm(total=len(unique), initial=len(docs), desc=desc, file=sys.stderr, disable=None, unit="cell",
-                   dynamic_ncols=True)
-        bar.set_postfix(failed=failed, refresh=False)
+        bar = progress_bar(len(unique), initial=len(docs), desc=desc, unit="cell", postfix={"failed": failed})
 
         def on_done(key: str, doc: dict[str, Any]) -> None:
             nonlocal failed

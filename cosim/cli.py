@@ -62,6 +62,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from cosim.episode import EpisodeInterrupted, run_episode
+    from cosim.progress import progress
     from cosim.runs import default_run_dir, metrics_table, prepare_run_dir, write_run
     from cosim.scenario import load_scenario
     from cosim.sumo.config import bind_run_folder
@@ -89,7 +90,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     interrupted = None
     try:
         with world_factory(args, overrides, scenario) as world:
-            for spec in progress(specs, desc=scenario.name, disable=len(specs) < 4):
+            for spec in progress(specs, len(specs), desc=scenario.name, unit="episode", disable=len(specs) < 4):
                 results.append(run_episode(scenario, spec, world))
     except EpisodeInterrupted as exc:  # Ctrl-C: keep what ran, the interrupted episode's partial trace too
         results.append(exc.result)
@@ -360,12 +361,6 @@ def _cmd_world(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario, args.set)
     require_route(scenario, args.scenario)
     return serve_world(scenario, args.listen, tls)
-
-
-def progress(items, desc: str, disable: bool = False):
-    from tqdm import tqdm
-
-    return tqdm(items, desc=desc, disable=disable, file=sys.stderr, leave=False)
 
 
 def build_parser() -> argparse.ArgumentParser:
