@@ -14,6 +14,16 @@ scenarios:
   # scenarios/stress/stress_report.py: tier 1 (holdable with a 20 % margin, a variant fails) first, then
   # tier 2 (0.8 < rho <= 1, the variants disagree)
   - stress/suite/stress_speed_mu_high-linear-plain-p14.yaml
-  - stress/suite/stress_near-speed_mu_high-linear-plain-p12.yaml
-  - stress/suite/stress_near-speed_mu-linear-adapted-p24.yaml
+  - stress/suite/stress_speed_mu_high-linear-adapted-p14.yaml
+  - stress/suite/stress_speed_mu_high-nonlinear-plain-p14.yaml
+  - stress/suite/stress_speed_mu_high-nonlinear-adapted-p14.yaml
+  - stress/suite/stress_speed_mu-linear-plain-p19.yaml
+  - stress/suite/stress_speed_mu-linear-adapted-p19.yaml
+  - stress/suite/stress_near-speed_mu_high-linear-plain-p5.yaml
+  - stress/suite/stress_near-speed_mu_high-linear-adapted-p5.yaml
+  - stress/suite/stress_near-speed_mu_high-nonlinear-plain-p12.yaml
+  - stress/suite/stress_near-speed_mu_high-nonlinear-adapted-p12.yaml
   - stress/suite/stress_near-speed_mu-linear-plain-p24.yaml
+  - stress/suite/stress_near-speed_mu-linear-adapted-p24.yaml
+  - stress/suite/stress_near-speed_mu-nonlinear-plain-p24.yaml
+  - stress/suite/stress_near-speed_mu-nonlinear-adapted-p24.yaml

@@ -262,11 +262,11 @@ def main(argv: list[str] | None = None) -> int:
         head += ["", "## The selection rule over five seeds", ""]
         if would:
             head += ["The rule on every seed (a variant fails at a map point if it fails in at least one seed) "
-                     "picks differently from the rule on seed 0 alone (the committed picks in `suite/`) here:", "",
-                     "| study | tier | every seed (would-be picks) | seed 0 (committed) |", "|---|---|---|---|"]
+                     "picks differently from the rule on seed 0 alone (the maps as first run) here:", "",
+                     "| study | tier | every seed | seed 0 alone |", "|---|---|---|---|"]
             head += [f"| {s_} | {t} | {a} | {b} |" for s_, t, a, b in would]
         else:
-            head += ["The rule on every seed picks the same points as on seed 0 alone (the committed picks)."]
+            head += ["The rule on every seed picks the same points as on seed 0 alone."]
 
         def status(name: str, which: str) -> str:
             if name not in made[which]:

@@ -3,8 +3,13 @@
 # Run: cosim batch scenarios/stress/suite_seeds.yaml --out runs/stress/suite_seeds --workers 1
 name: suite_seeds
 seed: 0
-scenarios: [suite/stress_speed_mu_high-linear-plain-p14.yaml, suite/stress_near-speed_mu_high-linear-plain-p12.yaml,
-            suite/stress_near-speed_mu-linear-adapted-p24.yaml, suite/stress_near-speed_mu-linear-plain-p24.yaml]
+scenarios: [suite/stress_speed_mu_high-linear-plain-p14.yaml, suite/stress_speed_mu_high-linear-adapted-p14.yaml,
+            suite/stress_speed_mu_high-nonlinear-plain-p14.yaml, suite/stress_speed_mu_high-nonlinear-adapted-p14.yaml,
+            suite/stress_speed_mu-linear-plain-p19.yaml, suite/stress_speed_mu-linear-adapted-p19.yaml,
+            suite/stress_near-speed_mu_high-linear-plain-p5.yaml, suite/stress_near-speed_mu_high-linear-adapted-p5.yaml,
+            suite/stress_near-speed_mu_high-nonlinear-plain-p12.yaml, suite/stress_near-speed_mu_high-nonlinear-adapted-p12.yaml,
+            suite/stress_near-speed_mu-linear-plain-p24.yaml, suite/stress_near-speed_mu-linear-adapted-p24.yaml,
+            suite/stress_near-speed_mu-nonlinear-plain-p24.yaml, suite/stress_near-speed_mu-nonlinear-adapted-p24.yaml]
 variants:
   hybrid/fixed: {controller.kind: hybrid, scheduler.kind: fixed}
   hybrid/state: {controller.kind: hybrid, scheduler.kind: state}

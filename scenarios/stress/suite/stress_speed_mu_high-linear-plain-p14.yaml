@@ -1,5 +1,5 @@
 # Picked by scenarios/stress/stress_report.py (rule: cosim/stress_select.py, tier 1) from study speed_mu_high.linear.plain.yaml, point 14:
-# rho = v^2/(R mu g) = 0.666; failing there: sac, hybrid/fixed, hybrid/v2x.
+# rho = v^2/(R mu g) = 0.666; failing there: sac, hybrid/fixed, hybrid/state, hybrid/v2x, hybrid/oracle, filter/fixed, filter/v2x.
 name: stress_speed_mu_high-linear-plain-p14
 seed: 0
 duration_s: 10.0

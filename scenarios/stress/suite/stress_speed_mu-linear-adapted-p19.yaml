@@ -1,8 +1,8 @@
-# Picked by scenarios/stress/stress_report.py (rule: cosim/stress_select.py, tier 2) from study speed_mu_high.linear.plain.yaml, point 12:
-# rho = v^2/(R mu g) = 0.832; failing there: sac, hybrid/fixed, hybrid/v2x.
-name: stress_near-speed_mu_high-linear-plain-p12
+# Picked by scenarios/stress/stress_report.py (rule: cosim/stress_select.py, tier 1) from study speed_mu.linear.adapted.yaml, point 19:
+# rho = v^2/(R mu g) = 0.699; failing there: sac.
+name: stress_speed_mu-linear-adapted-p19
 seed: 0
-duration_s: 10.0
+duration_s: 14.0
 initial_state:
   e_y: 0.0
   e_psi: 0.0
@@ -18,7 +18,7 @@ road:
     - kind: surface
       t_s: 0.0
       state: wet
-      friction: 0.8
+      friction: 0.7
       edges:
       - curve
       transition_s: 0.0
@@ -37,11 +37,11 @@ v2x:
 controller:
   kind: hybrid
   mpc:
-    v2x_adapted: false
+    v2x_adapted: true
 scheduler:
   kind: all
   lam_nom: 12.0
 plant:
   model: linear
 vehicle:
-  vx_mps: 28.0
+  vx_mps: 24.0
