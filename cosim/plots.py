@@ -70,24 +70,31 @@ def plot_ablation_traces(series: list[tuple[str, dict]], path: Path, title: str)
 
 
 def plot_ablation_chart(rows: list[dict], path: Path) -> None:
-    """Grouped bars: RMSE, mean max|e_y| and divergences per variant, one group per scenario."""
+    """Grouped horizontal bars: RMSE, mean max|e_y| and divergences per variant, a row group per scenario.
+
+    The scenarios run down the page in the suite's order, so the figure grows in height with the suite
+    (at 23 scenarios a chart of columns was 75 cm wide) and every name stays level and readable.
+    """
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
     variants = list(dict.fromkeys(r["variant"] for r in rows))
     metrics = [("rmse_ey_mean", "RMSE(e_y) [m] (convergent)"), ("max_abs_ey_mean", "mean max|e_y| [m]"),
                ("diverged", "diverged episodes")]
-    fig, axes = plt.subplots(len(metrics), 1, figsize=(max(8, 1.4 * len(scenarios) * len(variants) / 3), 8))
-    width = 0.8 / max(len(variants), 1)
-    x = np.arange(len(scenarios))
+    n_v = max(len(variants), 1)
+    fig, axes = plt.subplots(1, len(metrics), sharey=True,
+                             figsize=(12, max(3.0, 0.085 * len(scenarios) * n_v + 1.4)))
+    height = 0.8 / n_v
+    y = np.arange(len(scenarios))
     table = {(r["scenario"], r["variant"]): r for r in rows}
     for ax, (key, label) in zip(axes, metrics, strict=True):
         for i, v in enumerate(variants):
             vals = [table.get((s, v), {}).get(key) for s in scenarios]
-            ax.bar(x + (i - len(variants) / 2 + 0.5) * width, [np.nan if a is None else a for a in vals], width,
-                   label=v)
-        ax.set_ylabel(label, fontsize=8)
-        ax.set_xticks(x, scenarios, fontsize=8, rotation=15)
-        ax.grid(alpha=0.3, axis="y")
-    axes[0].legend(fontsize=7, ncol=min(len(variants), 4))
+            ax.barh(y + (i - n_v / 2 + 0.5) * height, [np.nan if a is None else a for a in vals], height, label=v)
+        ax.set_title(label, fontsize=9)
+        ax.grid(alpha=0.3, axis="x")
+        ax.tick_params(axis="x", labelsize=7)
+    axes[0].set_yticks(y, scenarios, fontsize=7)
+    axes[0].set_ylim(len(scenarios) - 0.5, -0.5)  # the first scenario at the top
+    axes[-1].legend(fontsize=7, loc="best")
     save(fig, path)
 
 
