@@ -21,8 +21,7 @@ import numpy as np
 
 from controllers.files import atomic_write
 from controllers.sac.checkpoints import actor_arrays, provenance_path, weights_path, write_json
-from controllers.sac.train import (TrainConfig, _config_dict, _Progress, package_versions, save_checkpoint,
-                                   silent_logger)
+from controllers.sac.train import TrainConfig, _config_dict, _Progress, package_versions, save_checkpoint, silent_logger
 from controllers.sac.world_features import LAYOUT
 from cosim.world_env import ENV_ID, WorldEnv, register_env
 
