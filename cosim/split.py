@@ -148,7 +148,6 @@ def open_split_session(listen: list[str] | None = None, connect: list[str] | Non
     """
     from v2x.sessions import open_session
 
-
     return open_session(listen or [], connect or [], tls=tls,
                         access_control=split_access_control() if tls is not None else None, low_latency=True)
 
