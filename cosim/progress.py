@@ -65,7 +65,7 @@ class LineProgress:
 def progress_bar(total: int, initial: int = 0, desc: str = "", unit: str = "it", postfix: dict | None = None,
                  leave: bool = True, interval_s: float = LINE_INTERVAL_S):
     """A tqdm bar on a terminal's stderr, else a `LineProgress`; both take `update`, `set_postfix`, `close`."""
-    if sys.stderr.isatty():
+    if sys.stderr is not None and sys.stderr.isatty():
         from tqdm import tqdm
 
         bar = tqdm(total=total, initial=initial, desc=desc, file=sys.stderr, unit=unit, dynamic_ncols=True,
