@@ -14,7 +14,10 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
+from pydantic import ValidationError
+
 from cosim.errors import CosimError
+from cosim.scenario import describe_error
 from cosim.v2x_config import RsuSpec, SpooferSpec, V2XConfig
 from v2x.messages import FrictionMethod, FrictionReport, MessageKind, Position
 from v2x.sources import (
@@ -108,8 +111,9 @@ def rsu_config(spec: RsuSpec, route) -> RoadsideUnitConfig:
                                   range_m=spec.range_m, rate_hz=spec.rate_hz, watched=tuple(watched),
                                   mu_noise_sigma=spec.mu_noise_sigma, warn_below_mu=spec.warn_below_mu,
                                   validity_duration_s=spec.validity_duration_s)
-    except ValueError as exc:
-        raise CosimError(f"v2x.rsus.{spec.name}: {exc}") from None
+    except ValidationError as exc:  # one line, as every input error (pydantic's own text runs over several)
+        what = describe_error(exc).removeprefix("field <root>: ")
+        raise CosimError(f"v2x.rsus.{spec.name}: {what} (the unit stands at at_s_m={spec.at_s_m + 0.0:g})") from None
 
 
 def _rsus(config: V2XConfig, ctx: SourceContext) -> list[Source]:

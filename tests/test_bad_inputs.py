@@ -139,3 +139,10 @@ def test_yaml_nested_too_deep_is_one_line(capsys, tmp_path):
     path.write_text("name: deep\nsteps: " + "[" * 3000 + "]" * 3000 + "\n")
     one_line(capsys, ["run", str(path)], "nests deeper than")
 
+
+
+def test_a_roadside_unit_out_of_range_of_its_lanes_is_one_line(capsys, tmp_path):
+    """Found by the fuzz test: an RSU moved to s = 0 watches a lane 659 m away; pydantic's text ran over 3 lines."""
+    one_line(capsys, ["run", str(ROOT / "scenarios/blackout.yaml"), "--out", str(tmp_path / "o"),
+                      "--set", "v2x.rsus.0.at_s_m=-0.0", "--set", "duration_s=1"],
+             "v2x.rsus.rsu_bend: watched lane 'bend_wide_0' is 659 m away, beyond range_m=500.0", "at_s_m=0")
