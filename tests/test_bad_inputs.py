@@ -146,3 +146,12 @@ def test_a_roadside_unit_out_of_range_of_its_lanes_is_one_line(capsys, tmp_path)
     one_line(capsys, ["run", str(ROOT / "scenarios/blackout.yaml"), "--out", str(tmp_path / "o"),
                       "--set", "v2x.rsus.0.at_s_m=-0.0", "--set", "duration_s=1"],
              "v2x.rsus.rsu_bend: watched lane 'bend_wide_0' is 659 m away, beyond range_m=500.0", "at_s_m=0")
+
+
+def test_a_friction_preview_of_any_length_is_a_clean_run(tmp_path):
+    """Found by the fuzz test: v2x.preview_m=1e20 walked 1e19 empty bins a step (the run never ended); the world
+    model now walks only the bins it holds once the preview spans more."""
+    out = tmp_path / "o"
+    assert main(["run", WET, "--out", str(out), "--set", "v2x.preview_m=99999999999999999999",
+                 "--set", "duration_s=null", "--set", "steps=40"]) == 0
+    assert (out / "metrics.json").is_file()

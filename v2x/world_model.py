@@ -353,7 +353,11 @@ class WorldModel:
         best_mu = 0.0
         bins, q2, inf = self._bins, self.config.mu_drift_per_sqrt_s**2, math.inf
         fresh_cache = self._fresh
-        for b in range(self._bin(s_ego_m), self._bin(s_ego_m + max(preview_m, 0.0)) + 1):
+        lo, hi = self._bin(s_ego_m), self._bin(s_ego_m + max(preview_m, 0.0))
+        # the bins in order; past as many bins as are held, only the held ones (the others are skipped anyway),
+        # so a preview of any length costs what the world model holds, not what it spans
+        span = range(lo, hi + 1) if hi - lo < len(bins) else sorted(b for b in bins if lo <= b <= hi)
+        for b in span:
             cell = bins.get(b)
             if not cell:
                 continue

@@ -155,6 +155,8 @@ def test_friction_ahead_equals_fusing_every_bin_to_the_bit():
                 wm._put(rng.randrange(30), (obs.sender, rng.randrange(3)), obs)
             if rng.random() < 0.05:
                 wm.prune(now)
-            s_ego, preview = rng.uniform(-20.0, 300.0), rng.choice([0.0, 50.0, 150.0])
-            got, want = wm.friction_ahead(s_ego, preview, now), _reference_friction_ahead(wm, s_ego, preview, now)
-            assert repr(got) == repr(want), (trial, now)
+            s_ego, preview = rng.uniform(-20.0, 300.0), rng.choice([0.0, 50.0, 150.0, 1e20])
+            # the reference walks every bin: for a preview past every held bin, walk only up to the last one
+            upto = min(preview, max([b + 1 for b in wm._bins] + [0]) * wm.config.bin_size_m - s_ego)
+            got, want = wm.friction_ahead(s_ego, preview, now), _reference_friction_ahead(wm, s_ego, upto, now)
+            assert repr(got) == repr(want), (trial, now, preview)
