@@ -140,7 +140,6 @@ def test_yaml_nested_too_deep_is_one_line(capsys, tmp_path):
     one_line(capsys, ["run", str(path)], "nests deeper than")
 
 
-
 def test_a_roadside_unit_out_of_range_of_its_lanes_is_one_line(capsys, tmp_path):
     """Found by the fuzz test: an RSU moved to s = 0 watches a lane 659 m away; pydantic's text ran over 3 lines."""
     one_line(capsys, ["run", str(ROOT / "scenarios/blackout.yaml"), "--out", str(tmp_path / "o"),
