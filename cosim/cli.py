@@ -287,6 +287,10 @@ def world_factory(args: argparse.Namespace, overrides: list[str], scenario):
             proc, endpoint = spawn_world(args.scenario, overrides, tls_dir, cpu=stack.enter_context(one_core()))
         else:
             tls = role_files(Path(args.tls), "ego") if args.tls is not None else None
+            if tls is not None:  # a certificate the world would refuse: say so now, not after Zenoh's 30 s
+                from cosim.tls_probe import check_world_certificate
+
+                check_world_certificate(endpoint, tls)
         try:
             try:
                 session = open_split_session(connect=[endpoint], tls=tls)

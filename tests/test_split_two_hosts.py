@@ -1,0 +1,138 @@
+"""Split mode across two hosts: the README's three commands, in two network namespaces joined by one veth pair.
+
+The world's host is 10.0.0.2 and the ego's 10.0.0.1, as in the README. Each namespace has its own
+loopback, so the only way from the ego to the world is the link between them. Each host gets only
+its own files (the key file, ``ca.pem`` and its role's certificate and key), as the README says to
+copy them. Network namespaces need root (CAP_NET_ADMIN) and iproute2; without them the tests skip
+and say why.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from cosim.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+WET = str(ROOT / "scenarios/wet_curve.yaml")
+WORLD_IP, EGO_IP, PORT = "10.0.0.2", "10.0.0.1", 7447
+COSIM = [sys.executable, "-m", "cosim.cli"]
+
+
+def _ip(*args: str) -> None:
+    subprocess.run(["ip", *args], check=True, capture_output=True, text=True)
+
+
+@pytest.fixture
+def hosts():
+    """Two namespaces, world and ego, with a veth pair between them; yields ``{"world": ns, "ego": ns}``."""
+    if os.geteuid() != 0 or shutil.which("ip") is None:
+        pytest.skip("two hosts are two network namespaces here: that needs root and iproute2")
+    tag = os.getpid()
+    ns = {"world": f"cosim-w{tag}", "ego": f"cosim-e{tag}"}
+    made = []
+    try:
+        for name in ns.values():
+            _ip("netns", "add", name)
+            made.append(name)
+        _ip("link", "add", f"cw{tag}", "type", "veth", "peer", "name", f"ce{tag}")
+        for role, dev, address in (("world", f"cw{tag}", WORLD_IP), ("ego", f"ce{tag}", EGO_IP)):
+            _ip("link", "set", dev, "netns", ns[role])
+            _ip("-n", ns[role], "addr", "add", f"{address}/24", "dev", dev)
+            _ip("-n", ns[role], "link", "set", dev, "up")
+            _ip("-n", ns[role], "link", "set", "lo", "up")
+    except subprocess.CalledProcessError as exc:
+        for name in made:
+            subprocess.run(["ip", "netns", "del", name], capture_output=True)
+        pytest.skip(f"cannot make network namespaces here: {exc.stderr.strip()}")
+    try:
+        yield ns
+    finally:
+        for name in made:  # the veth pair goes with its namespaces
+            subprocess.run(["ip", "netns", "del", name], capture_output=True)
+
+
+def on(ns: str, *cmd: str) -> list[str]:
+    return ["ip", "netns", "exec", ns, *cmd]
+
+
+def host_files(tmp_path: Path, role: str, *host: str) -> tuple[Path, Path]:
+    """`cosim keys ... --tls DIR [--host ...]` once, then a folder per host with its own files: (keys, tls dir)."""
+    made = tmp_path / "made"
+    if not made.exists():
+        assert main(["keys", WET, str(made / "keys.json"), "--tls", str(made / "tls"), *host]) == 0
+    home = tmp_path / role
+    (home / "tls").mkdir(parents=True)
+    shutil.copy(made / "keys.json", home / "keys.json")
+    for name in ("ca.pem", f"{role}.pem", f"{role}.key"):
+        shutil.copy(made / "tls" / name, home / "tls" / name)
+    return home / "keys.json", home / "tls"
+
+
+def can_connect(ns: str, address: str) -> bool:
+    """Whether a TCP connection from namespace ``ns`` to ``address`` (HOST:PORT) is accepted."""
+    host, port = address.rsplit(":", 1)
+    probe = f"import socket; socket.create_connection(({host!r}, {port}), timeout=1).close()"
+    return subprocess.run(on(ns, sys.executable, "-c", probe), capture_output=True).returncode == 0
+
+
+def start_world(ns: str, keys: Path, tls: Path) -> subprocess.Popen:
+    """`cosim world` on the world's host, listening on every address; returns once it accepts connections."""
+    world = subprocess.Popen(on(ns, *COSIM, "world", WET, "--listen", f"tls/0.0.0.0:{PORT}", "--tls", str(tls),
+                                "--set", f"v2x.keys={keys}"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True)
+    deadline = time.monotonic() + 30
+    while not can_connect(ns, f"127.0.0.1:{PORT}"):
+        assert world.poll() is None, world.communicate()[1]
+        assert time.monotonic() < deadline, "the world never listened"
+        time.sleep(0.2)
+    return world
+
+
+@pytest.mark.slow
+def test_the_readme_commands_run_across_two_hosts_byte_for_byte_as_one(hosts, tmp_path):
+    world_keys, world_tls = host_files(tmp_path, "world", "--host", WORLD_IP)
+    ego_keys, ego_tls = host_files(tmp_path, "ego")
+    world = start_world(hosts["world"], world_keys, world_tls)
+    try:
+        assert can_connect(hosts["ego"], f"{WORLD_IP}:{PORT}")  # over the link
+        assert not can_connect(hosts["ego"], f"127.0.0.1:{PORT}")  # the ego's own loopback has no world
+        ego = subprocess.run(on(hosts["ego"], *COSIM, "run", WET, "--connect", f"tls/{WORLD_IP}:{PORT}",
+                                "--tls", str(ego_tls), "--set", f"v2x.keys={ego_keys}", "--out",
+                                str(tmp_path / "split")), capture_output=True, text=True, timeout=180)
+        assert ego.returncode == 0, ego.stderr
+        assert world.wait(timeout=30) == 0, world.communicate()[1]
+    finally:
+        if world.poll() is None:
+            world.kill()
+            world.wait()
+    assert main(["run", WET, "--set", f"v2x.keys={ego_keys}", "--out", str(tmp_path / "one")]) == 0
+    for name in ("trace.csv", "metrics.json"):
+        assert (tmp_path / "split" / name).read_bytes() == (tmp_path / "one" / name).read_bytes(), name
+
+
+@pytest.mark.slow
+def test_a_world_certificate_without_the_hosts_address_is_one_line_at_once(hosts, tmp_path):
+    world_keys, world_tls = host_files(tmp_path, "world")  # `cosim keys` without --host 10.0.0.2
+    ego_keys, ego_tls = host_files(tmp_path, "ego")
+    world = start_world(hosts["world"], world_keys, world_tls)
+    try:
+        t0 = time.monotonic()
+        ego = subprocess.run(on(hosts["ego"], *COSIM, "run", WET, "--connect", f"tls/{WORLD_IP}:{PORT}",
+                                "--tls", str(ego_tls), "--set", f"v2x.keys={ego_keys}", "--out",
+                                str(tmp_path / "split")), capture_output=True, text=True, timeout=60)
+        took = time.monotonic() - t0
+    finally:
+        world.kill()
+        world.wait()
+    lines = ego.stderr.strip().splitlines()
+    assert ego.returncode == 2 and len(lines) == 1, ego.stderr
+    assert f"does not name {WORLD_IP}" in lines[0] and f"--host {WORLD_IP}" in lines[0], lines[0]
+    assert took < 15.0  # the start-up and the check, not Zenoh's 30 s wait for a peer
