@@ -27,8 +27,8 @@ def endpoint_host_port(endpoint: str) -> tuple[str, int]:
     """``tls/HOST:PORT`` (IPv6 in brackets) -> (host, port)."""
     address = endpoint.split("/", 1)[1] if "/" in endpoint else endpoint
     host, _, port = address.rpartition(":")
-    if not host or not port.isdigit():
-        raise CosimError(f"--connect {endpoint!r}: expected tls/HOST:PORT")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise CosimError(f"--connect {endpoint!r}: expected tls/HOST:PORT, PORT in 1-65535")
     return host.strip("[]"), int(port)
 
 

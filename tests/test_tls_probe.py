@@ -34,8 +34,9 @@ def test_endpoints_split_into_host_and_port():
     assert endpoint_host_port("tls/10.0.0.2:7447") == ("10.0.0.2", 7447)
     assert endpoint_host_port("tls/[::1]:7447") == ("::1", 7447)
     assert endpoint_host_port("tls/world.example:1") == ("world.example", 1)
-    with pytest.raises(CosimError, match="expected tls/HOST:PORT"):
-        endpoint_host_port("tls/10.0.0.2")
+    for bad in ("tls/10.0.0.2", "tls/:7447", "tls/10.0.0.2:99999", "tls/10.0.0.2:0", "tls/h:-1"):
+        with pytest.raises(CosimError, match="expected tls/HOST:PORT"):
+            endpoint_host_port(bad)
 
 
 def test_a_world_whose_certificate_names_the_host_takes_the_ego(tmp_path):
