@@ -97,22 +97,32 @@ def start_world(ns: str, keys: Path, tls: Path) -> subprocess.Popen:
 
 
 @pytest.mark.slow
-def test_the_readme_commands_run_across_two_hosts_byte_for_byte_as_one(hosts, tmp_path):
+@pytest.mark.parametrize("first", ["world", "ego"])
+def test_the_readme_commands_run_across_two_hosts_byte_for_byte_as_one(hosts, tmp_path, first):
+    """Either side may start first: an ego that finds no world yet waits for it (its certificate check included)."""
     world_keys, world_tls = host_files(tmp_path, "world", "--host", WORLD_IP)
     ego_keys, ego_tls = host_files(tmp_path, "ego")
+    ego_cmd = on(hosts["ego"], *COSIM, "run", WET, "--connect", f"tls/{WORLD_IP}:{PORT}", "--tls", str(ego_tls),
+                 "--set", f"v2x.keys={ego_keys}", "--out", str(tmp_path / "split"))
+    ego = None
+    if first == "ego":  # its start-up and certificate check take ~2 s here: the world comes up after them
+        ego = subprocess.Popen(ego_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(4.0)
+        assert ego.poll() is None, ego.communicate()[1]
     world = start_world(hosts["world"], world_keys, world_tls)
     try:
         assert can_connect(hosts["ego"], f"{WORLD_IP}:{PORT}")  # over the link
         assert not can_connect(hosts["ego"], f"127.0.0.1:{PORT}")  # the ego's own loopback has no world
-        ego = subprocess.run(on(hosts["ego"], *COSIM, "run", WET, "--connect", f"tls/{WORLD_IP}:{PORT}",
-                                "--tls", str(ego_tls), "--set", f"v2x.keys={ego_keys}", "--out",
-                                str(tmp_path / "split")), capture_output=True, text=True, timeout=180)
-        assert ego.returncode == 0, ego.stderr
+        if ego is None:
+            ego = subprocess.Popen(ego_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        _, err = ego.communicate(timeout=180)
+        assert ego.returncode == 0, err
         assert world.wait(timeout=30) == 0, world.communicate()[1]
     finally:
-        if world.poll() is None:
-            world.kill()
-            world.wait()
+        for proc in (ego, world):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+                proc.wait()
     assert main(["run", WET, "--set", f"v2x.keys={ego_keys}", "--out", str(tmp_path / "one")]) == 0
     for name in ("trace.csv", "metrics.json"):
         assert (tmp_path / "split" / name).read_bytes() == (tmp_path / "one" / name).read_bytes(), name
