@@ -102,6 +102,11 @@ def run_local(todo: dict[str, Cell], on_done: OnDone, workers: int, keep_traces:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
+_TOKEN_HINT = ("; if the head uses token authentication (a `ray start --head` of Ray 2.59 or later does), set "
+               "RAY_AUTH_MODE=token here and give this machine the head's token (`ray get-auth-token` there) as "
+               "RAY_AUTH_TOKEN or in ~/.ray/auth_token")
+
+
 def _reachable(address: str) -> None:
     """Fail at once on a HOST:PORT nothing listens on (Ray itself retries for minutes)."""
     import socket
@@ -149,7 +154,9 @@ def run_ray(todo: dict[str, Cell], on_done: OnDone, workers: int, keep_traces: b
                 _reachable(address)
                 ray.init(address=address, log_to_driver=False, logging_level="ERROR")
         except (ConnectionError, RuntimeError, ValueError) as exc:
-            raise CosimError(f"--address {address}: cannot join the Ray cluster: {exc}".splitlines()[0]) from None
+            hint = _TOKEN_HINT if address is not None and os.environ.get("RAY_AUTH_MODE") != "token" else ""
+            raise CosimError(f"--address {address}: cannot join the Ray cluster: "
+                             f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}{hint}") from None
         started = True
     try:
         task = ray.remote(num_cpus=1, max_retries=MAX_ATTEMPTS - 1)(_compute)

@@ -1,15 +1,12 @@
 """Split mode across two hosts: the README's three commands, in two network namespaces joined by one veth pair.
 
-The world's host is 10.0.0.2 and the ego's 10.0.0.1, as in the README. Each namespace has its own
-loopback, so the only way from the ego to the world is the link between them. Each host gets only
-its own files (the key file, ``ca.pem`` and its role's certificate and key), as the README says to
-copy them. Network namespaces need root (CAP_NET_ADMIN) and iproute2; without them the tests skip
-and say why.
+The world's host is 10.0.0.2 and the ego's 10.0.0.1, as in the README (`tests/netns.py`). Each host
+gets only its own files (the key file, ``ca.pem`` and its role's certificate and key), as the README
+says to copy them.
 """
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys
@@ -19,48 +16,19 @@ from pathlib import Path
 import pytest
 
 from cosim.cli import main
+from tests.netns import FIRST_IP as WORLD_IP
+from tests.netns import on, two_hosts
 
 ROOT = Path(__file__).resolve().parents[1]
 WET = str(ROOT / "scenarios/wet_curve.yaml")
-WORLD_IP, EGO_IP, PORT = "10.0.0.2", "10.0.0.1", 7447
+PORT = 7447
 COSIM = [sys.executable, "-m", "cosim.cli"]
-
-
-def _ip(*args: str) -> None:
-    subprocess.run(["ip", *args], check=True, capture_output=True, text=True)
 
 
 @pytest.fixture
 def hosts():
-    """Two namespaces, world and ego, with a veth pair between them; yields ``{"world": ns, "ego": ns}``."""
-    if os.geteuid() != 0 or shutil.which("ip") is None:
-        pytest.skip("two hosts are two network namespaces here: that needs root and iproute2")
-    tag = os.getpid()
-    ns = {"world": f"cosim-w{tag}", "ego": f"cosim-e{tag}"}
-    made = []
-    try:
-        for name in ns.values():
-            _ip("netns", "add", name)
-            made.append(name)
-        _ip("link", "add", f"cw{tag}", "type", "veth", "peer", "name", f"ce{tag}")
-        for role, dev, address in (("world", f"cw{tag}", WORLD_IP), ("ego", f"ce{tag}", EGO_IP)):
-            _ip("link", "set", dev, "netns", ns[role])
-            _ip("-n", ns[role], "addr", "add", f"{address}/24", "dev", dev)
-            _ip("-n", ns[role], "link", "set", dev, "up")
-            _ip("-n", ns[role], "link", "set", "lo", "up")
-    except subprocess.CalledProcessError as exc:
-        for name in made:
-            subprocess.run(["ip", "netns", "del", name], capture_output=True)
-        pytest.skip(f"cannot make network namespaces here: {exc.stderr.strip()}")
-    try:
+    with two_hosts("world", "ego") as ns:
         yield ns
-    finally:
-        for name in made:  # the veth pair goes with its namespaces
-            subprocess.run(["ip", "netns", "del", name], capture_output=True)
-
-
-def on(ns: str, *cmd: str) -> list[str]:
-    return ["ip", "netns", "exec", ns, *cmd]
 
 
 def host_files(tmp_path: Path, role: str, *host: str) -> tuple[Path, Path]:
