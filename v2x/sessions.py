@@ -9,6 +9,7 @@ the peer is not connected yet.
 from __future__ import annotations
 
 import os
+import re
 import socket
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -30,6 +31,9 @@ class TlsFiles:
     ca: Path
     cert: Path
     key: Path
+
+
+_RUST_SOURCE = re.compile(r"\s+at \S+\.rs:\d+\.?")
 
 
 def _json(value: Any) -> str:
@@ -83,7 +87,8 @@ def open_session(listen: Sequence[str] = (), connect: Sequence[str] = (), tls: T
     try:
         return zenoh.open(session_config(listen, connect, tls, access_control, low_latency))
     except zenoh.ZError as exc:
-        raise V2XError(f"cannot open Zenoh session (listen={list(listen)}, connect={list(connect)}): {exc}") from None
+        why = _RUST_SOURCE.sub("", str(exc)).strip()  # Zenoh appends where in its Rust code it failed
+        raise V2XError(f"cannot open Zenoh session (listen={list(listen)}, connect={list(connect)}): {why}") from None
 
 
 def free_tcp_endpoint(host: str = "127.0.0.1", protocol: str = "tcp") -> str:
