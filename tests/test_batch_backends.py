@@ -18,22 +18,9 @@ from cosim.cli import main
 from cosim.scenario import load_scenario
 from cosim.study import load_study
 from cosim.study_run import run_study
+from tests.batch_helpers import N_CELLS, STUDY, same_results
 
 ROOT = Path(__file__).resolve().parents[1]
-N_CELLS = 12
-STUDY = f"""name: backends
-seed: 5
-scenarios: [{ROOT / "scenarios" / "paper" / "nominal.yaml"}]
-set: {{steps: 1500, repeats: 4, plant.process_noise_std: [0.0, 0.0, 0.001, 0.0]}}
-variants:
-  mpc: {{controller.kind: mpc}}
-  hybrid: {{controller.kind: hybrid, scheduler.kind: all}}
-sample:
-  n: 6
-  params:
-    initial_state.e_y: {{uniform: [-0.4, 0.4]}}
-    controller.sac.seed: {{choice: [0, 1, 2, 3, 4]}}
-"""
 
 
 @pytest.fixture(scope="module")
@@ -56,16 +43,6 @@ def local_ray():
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, object_store_memory=200 * 2**20)
     yield ray
     ray.shutdown()
-
-
-def cells(out: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted((out / "store" / "cells").glob("*.json"))}
-
-
-def same_results(a: Path, b: Path) -> None:
-    assert cells(a) == cells(b) and len(cells(a)) == N_CELLS
-    for name in ("episodes.parquet", "report.json", "report.md"):
-        assert (a / name).read_bytes() == (b / name).read_bytes(), name
 
 
 def descendants(pid: int) -> list[int]:

@@ -22,27 +22,13 @@ import pytest
 
 from cosim.study import load_study
 from cosim.study_run import run_study
+from tests.batch_helpers import STUDY, same_results
 from tests.netns import FIRST_IP as HEAD_IP
 from tests.netns import SECOND_IP as WORKER_IP
 from tests.netns import on, processes_in, two_hosts
 
-ROOT = Path(__file__).resolve().parents[1]
 RAY = str(Path(sys.executable).with_name("ray"))
 PORT = 6379
-N_CELLS = 8
-STUDY = f"""name: two_hosts
-seed: 3
-scenarios: [{ROOT / "scenarios" / "paper" / "nominal.yaml"}]
-set: {{steps: 1500, repeats: 2}}
-variants:
-  mpc: {{controller.kind: mpc}}
-  hybrid: {{controller.kind: hybrid, scheduler.kind: all}}
-sample:
-  n: 4
-  params:
-    initial_state.e_y: {{uniform: [-0.4, 0.4]}}
-    controller.sac.seed: {{choice: [0, 1, 2, 3, 4]}}
-"""
 
 
 @pytest.fixture(scope="module")
@@ -105,12 +91,7 @@ def test_a_study_on_two_hosts_gives_the_bytes_of_one_machine_and_uses_both(clust
     assert driver.returncode == 0, driver.stderr[-3000:]
     assert seen["head"] > 0 and seen["worker"] > 0, seen  # cells ran on both hosts
     run_study(load_study(study), tmp_path / "one", workers=2)  # one machine, the local pool
-    cells = sorted((tmp_path / "one" / "store" / "cells").glob("*.json"))
-    assert len(cells) == N_CELLS
-    for cell in cells:
-        assert (tmp_path / "cluster" / "store" / "cells" / cell.name).read_bytes() == cell.read_bytes(), cell.name
-    for name in ("episodes.parquet", "report.json", "report.md"):
-        assert (tmp_path / "cluster" / name).read_bytes() == (tmp_path / "one" / name).read_bytes(), name
+    same_results(tmp_path / "one", tmp_path / "cluster")  # every cell, the Parquet file and the reports
 
 
 @pytest.mark.slow
