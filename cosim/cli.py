@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import os
 import subprocess
 import sys
@@ -361,10 +362,12 @@ def _cmd_world(args: argparse.Namespace) -> int:
     from cosim.v2x_tls import role_files
 
     check_endpoint("--listen", args.listen, args.tls, args.insecure)
+    if args.wait_s is not None and not (math.isfinite(args.wait_s) and args.wait_s > 0.0):
+        raise CosimError(f"--wait-s {args.wait_s}: expected a number of seconds > 0")
     tls = role_files(Path(args.tls), "world") if args.tls is not None else None
     scenario = load_scenario(args.scenario, args.set)
     require_route(scenario, args.scenario)
-    return serve_world(scenario, args.listen, tls)
+    return serve_world(scenario, args.listen, tls, args.wait_s)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -407,6 +410,8 @@ def build_parser() -> argparse.ArgumentParser:
     world.add_argument("--insecure", action="store_true",
                        help="allow a plain tcp/ endpoint (no authentication: any peer can join)")
     world.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    world.add_argument("--wait-s", type=float, default=None, metavar="S",
+                       help="give up when no ego has come after S seconds (default: wait until it comes)")
     world.set_defaults(func=_cmd_world)
 
     keys = sub.add_parser("keys", help="a key file for a scenario's V2X sources (split mode across hosts)")

@@ -3,7 +3,9 @@
 Defaults are the paper's nominal task (Table 1 vehicle, x0 = (0.2, 0.05, 0, 0),
 400 steps of 0.05 s, straight dry road, MPC). `load_scenario` reads YAML, applies
 `--set dotted.key=value` overrides and validates; every problem a user can cause
-becomes one `CosimError` line naming the file, the field and what was expected.
+becomes one `CosimError` line naming the file, the field and what was expected. Relative
+paths in the file resolve against its folder; a relative path given with `--set` is taken
+from the working directory when it exists there.
 
 The schema is a leaf of the engine: it imports the parameter models of the libraries
 (`controllers`, `v2x`) and of the road and weather sections, never the engine that runs
@@ -20,7 +22,7 @@ from pathlib import Path
 from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
-from pydantic import Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from controllers.kinds import ControllerConfig
 from controllers.params import Params
@@ -210,7 +212,58 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
     data.setdefault("name", path.stem)
     for item in overrides:
         apply_override(data, item)
+        key, _, _ = item.partition("=")
+        value = _from_working_dir(key, get_field(data, key))
+        if value is not None:
+            set_field(data, key, value, f"--set {item!r}")
     return validate_scenario(data, source=str(path), base_dir=path.parent)
+
+
+def get_field(data: dict[str, Any], dotted: str) -> Any:
+    """data[a][b][c] for dotted 'a.b.c' as `set_field` left it (a number indexes a list)."""
+    node: Any = data
+    for part in dotted.split("."):
+        node = node[int(part)] if isinstance(node, list) else node[part]
+    return node
+
+
+def _from_working_dir(dotted: str, value: Any) -> str | None:
+    """A file path typed on the command line is relative to where the user is: the absolute path of a relative
+    ``value`` of a path field when it exists under the working directory; None to keep ``value`` (then it
+    resolves as in the file: the scenario's folder, and the bundled nets for ``sumo_nets/...``)."""
+    if not isinstance(value, str) or Path(value).is_absolute() or not _is_path_field(dotted):
+        return None
+    here = Path.cwd() / value
+    return str(here.resolve()) if here.exists() else None
+
+
+def _is_path_field(dotted: str) -> bool:
+    """Whether the scenario field ``dotted`` (e.g. ``v2x.keys``, ``road.net``) holds a file path."""
+    types: list[Any] = [Scenario]
+    for part in dotted.split("."):
+        models = [t for t in _leaf_types(types) if isinstance(t, type) and issubclass(t, BaseModel)]
+        if part.isdigit():  # an element of a list field: its element types are already among the leaves
+            continue
+        fields = [m.model_fields[part] for m in models if part in m.model_fields]
+        if not fields:
+            return False
+        types = [f.annotation for f in fields]
+    return Path in _leaf_types(types)
+
+
+def _leaf_types(annotations: list[Any]) -> list[Any]:
+    """Every type inside the annotations: through Optional, unions, Annotated, tuples and lists."""
+    import typing
+
+    out, todo = [], list(annotations)
+    while todo:
+        a = todo.pop()
+        args = typing.get_args(a)
+        if args:
+            todo.extend(args)
+        else:
+            out.append(a)
+    return out
 
 
 def validate_scenario(data: dict[str, Any], source: str = "scenario", base_dir: Path | None = None) -> Scenario:

@@ -25,6 +25,7 @@ world waits for each ego state anyway, so it is never more than one step ahead).
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import subprocess
 import sys
@@ -198,14 +199,15 @@ class _Channel:
         elif self._seen_peer:
             self._peer_gone = True
 
-    def wait_matched(self, what: str) -> None:
-        deadline = time.monotonic() + TIMEOUT_S
+    def wait_matched(self, what: str, timeout_s: float | None = TIMEOUT_S) -> None:
+        """Until the other side subscribes to this publisher; ``timeout_s=None``: for as long as it takes."""
+        deadline = math.inf if timeout_s is None else time.monotonic() + timeout_s
         while not getattr(self.pub.matching_status, "matching", False):
             if self._peer_gone:
                 raise CosimError(f"split: the other process is gone (its liveliness token {self.peer} was "
                                  f"withdrawn) while waiting for a peer for {what}")
             if time.monotonic() > deadline:
-                raise CosimError(f"split: no peer for {what} after {TIMEOUT_S:.0f} s (is the other side up at "
+                raise CosimError(f"split: no peer for {what} after {timeout_s:.0f} s (is the other side up at "
                                  "this endpoint, with certificates of the same CA?)")
             time.sleep(0.001)
 
@@ -257,8 +259,11 @@ def render_data(road, k: int) -> tuple[list[tuple[float, float, float]], list[fl
     return traffic, ([float(m) for m in log.mu[-1]] if k % MU_EVERY == 0 and log.mu else None)
 
 
-def serve_episode(scenario: Scenario, spec: EpisodeSpec, session) -> None:
-    """The world side of one episode: SUMO, V2X sources and the road frames, in lockstep with the ego."""
+def serve_episode(scenario: Scenario, spec: EpisodeSpec, session, wait_s: float | None = TIMEOUT_S) -> None:
+    """The world side of one episode: SUMO, V2X sources and the road frames, in lockstep with the ego.
+
+    ``wait_s``: how long to wait for the ego to come (None: for as long as it takes).
+    """
     run_id = scenario.run_id(spec)
     cfg = scenario.v2x
     n_preview = CONTROLLERS[scenario.controller.kind].preview(scenario.controller)
@@ -270,7 +275,7 @@ def serve_episode(scenario: Scenario, spec: EpisodeSpec, session) -> None:
         def fail(k: int, exc: CosimError) -> None:
             chan.pub.put(ENCODER.encode(RoadFrame(k, 0.0, 0.0, 0.0, 0.0, [], {}, str(exc))))
 
-        chan.wait_matched("the road frames")
+        chan.wait_matched("the road frames", wait_s)
         world_side = None
         try:
             road = stack.enter_context(build_road(scenario, spec))
@@ -373,18 +378,26 @@ class RemoteRoad(RoadLifetime):
         return None if self.route is None else np.asarray(self.route.points_m)
 
 
-def serve_world(scenario: Scenario, listen: str, tls=None) -> int:
+def serve_world(scenario: Scenario, listen: str, tls=None, wait_s: float | None = None) -> int:
     """`cosim world`: serve every episode of the scenario, in order, to one ego process.
 
-    ``tls``: the world's :class:`v2x.sessions.TlsFiles` (None: plain TCP, ``--insecure``).
+    ``tls``: the world's :class:`v2x.sessions.TlsFiles` (None: plain TCP, ``--insecure``). ``wait_s``: how
+    long each episode waits for the ego (None: until it comes). Says on stdout when it listens and
+    when an episode is served.
     """
     try:
         session = open_split_session(listen=[listen], tls=tls)
     except V2XError as exc:
         raise CosimError(f"--listen {listen}: {exc}") from None
+    episodes = scenario.episodes()
+    until = "until it comes (Ctrl-C to stop)" if wait_s is None else f"for {wait_s:g} s"
+    n = f"{len(episodes)} episode" + ("s" if len(episodes) != 1 else "")
+    print(f"cosim world: {scenario.name}, {n}, listening on {listen}; waiting for the ego (`cosim run --connect`) "
+          f"{until}", flush=True)
     try:
-        for spec in scenario.episodes():
-            serve_episode(scenario, spec, session)
+        for spec in episodes:
+            serve_episode(scenario, spec, session, wait_s)
+            print(f"cosim world: episode {spec.index} served", flush=True)
     finally:
         session.close()
     return 0
@@ -402,7 +415,7 @@ def spawn_world(scenario_path: str, overrides: list[str], tls_dir: Path,
 
     endpoint = free_tcp_endpoint(protocol="tls")
     cmd = [sys.executable, "-m", "cosim.cli", "world", str(Path(scenario_path)), "--listen", endpoint,
-           "--tls", str(tls_dir)]
+           "--tls", str(tls_dir), "--wait-s", f"{TIMEOUT_S:g}"]  # its ego is this process: it comes at once
     for item in overrides:
         cmd += ["--set", item]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)

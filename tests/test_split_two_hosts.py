@@ -31,8 +31,10 @@ def hosts():
         yield ns
 
 
-def host_files(tmp_path: Path, role: str, *host: str) -> tuple[Path, Path]:
-    """`cosim keys ... --tls DIR [--host ...]` once, then a folder per host with its own files: (keys, tls dir)."""
+def host_files(tmp_path: Path, role: str, *host: str) -> Path:
+    """`cosim keys ... --tls DIR [--host ...]` once, then a folder per host with only its own files: ``keys.json``
+    and ``tls/`` (``ca.pem``, the role's certificate and key). The commands run in it with the README's relative
+    paths."""
     made = tmp_path / "made"
     if not made.exists():
         assert main(["keys", WET, str(made / "keys.json"), "--tls", str(made / "tls"), *host]) == 0
@@ -41,7 +43,7 @@ def host_files(tmp_path: Path, role: str, *host: str) -> tuple[Path, Path]:
     shutil.copy(made / "keys.json", home / "keys.json")
     for name in ("ca.pem", f"{role}.pem", f"{role}.key"):
         shutil.copy(made / "tls" / name, home / "tls" / name)
-    return home / "keys.json", home / "tls"
+    return home
 
 
 def can_connect(ns: str, address: str) -> bool:
@@ -51,11 +53,11 @@ def can_connect(ns: str, address: str) -> bool:
     return subprocess.run(on(ns, sys.executable, "-c", probe), capture_output=True).returncode == 0
 
 
-def start_world(ns: str, keys: Path, tls: Path) -> subprocess.Popen:
+def start_world(ns: str, home: Path) -> subprocess.Popen:
     """`cosim world` on the world's host, listening on every address; returns once it accepts connections."""
-    world = subprocess.Popen(on(ns, *COSIM, "world", WET, "--listen", f"tls/0.0.0.0:{PORT}", "--tls", str(tls),
-                                "--set", f"v2x.keys={keys}"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True)
+    world = subprocess.Popen(on(ns, *COSIM, "world", WET, "--listen", f"tls/0.0.0.0:{PORT}", "--tls", "tls",
+                                "--set", "v2x.keys=keys.json"), cwd=home, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 30
     while not can_connect(ns, f"127.0.0.1:{PORT}"):
         assert world.poll() is None, world.communicate()[1]
@@ -68,44 +70,48 @@ def start_world(ns: str, keys: Path, tls: Path) -> subprocess.Popen:
 @pytest.mark.parametrize("first", ["world", "ego"])
 def test_the_readme_commands_run_across_two_hosts_byte_for_byte_as_one(hosts, tmp_path, first):
     """Either side may start first: an ego that finds no world yet waits for it (its certificate check included)."""
-    world_keys, world_tls = host_files(tmp_path, "world", "--host", WORLD_IP)
-    ego_keys, ego_tls = host_files(tmp_path, "ego")
-    ego_cmd = on(hosts["ego"], *COSIM, "run", WET, "--connect", f"tls/{WORLD_IP}:{PORT}", "--tls", str(ego_tls),
-                 "--set", f"v2x.keys={ego_keys}", "--out", str(tmp_path / "split"))
+    world_home = host_files(tmp_path, "world", "--host", WORLD_IP)
+    ego_home = host_files(tmp_path, "ego")
+    ego_cmd = on(hosts["ego"], *COSIM, "run", WET, "--connect", f"tls/{WORLD_IP}:{PORT}", "--tls", "tls",
+                 "--set", "v2x.keys=keys.json", "--out", str(tmp_path / "split"))
     ego = None
     if first == "ego":  # its start-up and certificate check take ~2 s here: the world comes up after them
-        ego = subprocess.Popen(ego_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        ego = subprocess.Popen(ego_cmd, cwd=ego_home, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         time.sleep(4.0)
         assert ego.poll() is None, ego.communicate()[1]
-    world = start_world(hosts["world"], world_keys, world_tls)
+    world = start_world(hosts["world"], world_home)
     try:
         assert can_connect(hosts["ego"], f"{WORLD_IP}:{PORT}")  # over the link
         assert not can_connect(hosts["ego"], f"127.0.0.1:{PORT}")  # the ego's own loopback has no world
         if ego is None:
-            ego = subprocess.Popen(ego_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            ego = subprocess.Popen(ego_cmd, cwd=ego_home, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         _, err = ego.communicate(timeout=180)
         assert ego.returncode == 0, err
-        assert world.wait(timeout=30) == 0, world.communicate()[1]
+        said, err = world.communicate(timeout=30)
+        assert world.returncode == 0, err
+        assert said.splitlines() == [f"cosim world: wet_curve, 1 episode, listening on tls/0.0.0.0:{PORT}; waiting for "
+                                     "the ego (`cosim run --connect`) until it comes (Ctrl-C to stop)",
+                                     "cosim world: episode 0 served"], said
     finally:
         for proc in (ego, world):
             if proc is not None and proc.poll() is None:
                 proc.kill()
                 proc.wait()
-    assert main(["run", WET, "--set", f"v2x.keys={ego_keys}", "--out", str(tmp_path / "one")]) == 0
+    assert main(["run", WET, "--set", f"v2x.keys={ego_home / 'keys.json'}", "--out", str(tmp_path / "one")]) == 0
     for name in ("trace.csv", "metrics.json"):
         assert (tmp_path / "split" / name).read_bytes() == (tmp_path / "one" / name).read_bytes(), name
 
 
 @pytest.mark.slow
 def test_a_world_certificate_without_the_hosts_address_is_one_line_at_once(hosts, tmp_path):
-    world_keys, world_tls = host_files(tmp_path, "world")  # `cosim keys` without --host 10.0.0.2
-    ego_keys, ego_tls = host_files(tmp_path, "ego")
-    world = start_world(hosts["world"], world_keys, world_tls)
+    world_home = host_files(tmp_path, "world")  # `cosim keys` without --host 10.0.0.2
+    ego_home = host_files(tmp_path, "ego")
+    world = start_world(hosts["world"], world_home)
     try:
         t0 = time.monotonic()
         ego = subprocess.run(on(hosts["ego"], *COSIM, "run", WET, "--connect", f"tls/{WORLD_IP}:{PORT}",
-                                "--tls", str(ego_tls), "--set", f"v2x.keys={ego_keys}", "--out",
-                                str(tmp_path / "split")), capture_output=True, text=True, timeout=60)
+                                "--tls", "tls", "--set", "v2x.keys=keys.json", "--out", str(tmp_path / "split")),
+                             cwd=ego_home, capture_output=True, text=True, timeout=60)
         took = time.monotonic() - t0
     finally:
         world.kill()

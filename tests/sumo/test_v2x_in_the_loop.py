@@ -203,6 +203,41 @@ def test_world_and_ego_that_disagree_on_v2x_fail_with_one_clear_error(tmp_path):
 
 
 @pytest.mark.slow
+def test_cosim_world_waits_for_its_ego_past_the_links_timeout_unless_given_one(tmp_path, monkeypatch):
+    """A world started on its own (`cosim world`) is a server: by default it waits until the ego comes."""
+    import cosim.split as split
+    from cosim.errors import CosimError
+    from cosim.split import open_split_session, serve_world
+    from cosim.v2x_keys import Keyring
+    from cosim.v2x_tls import make_tls_files
+    from cosim.world import RemoteWorld
+    from v2x.sessions import free_tcp_endpoint
+
+    monkeypatch.setattr(split, "TIMEOUT_S", 5.0)  # the link's other waits: the test outlasts them
+    keys = tmp_path / "keys.json"
+    Keyring.generate(load_scenario(WET).v2x).save(keys)
+    tls = make_tls_files(tmp_path / "tls")
+    sc = load_scenario(WET, [*SHORT, "duration_s=4", f"v2x.keys={keys}"])
+    t0 = time.monotonic()
+    with pytest.raises(CosimError, match="no peer for the road frames after 1 s"):
+        serve_world(sc, free_tcp_endpoint(protocol="tls"), tls["world"], wait_s=1.0)
+    assert time.monotonic() - t0 < 5.0
+    endpoint = free_tcp_endpoint(protocol="tls")
+    served = []
+    world = threading.Thread(target=lambda: served.append(serve_world(sc, endpoint, tls["world"])), daemon=True)
+    world.start()
+    time.sleep(7.0)  # past TIMEOUT_S
+    assert world.is_alive()
+    session = open_split_session(connect=[endpoint], tls=tls["ego"])
+    try:
+        res = run_episode(sc, sc.episodes()[0], RemoteWorld(session))
+    finally:
+        session.close()
+    world.join(timeout=30)
+    assert res.error is None and served == [0]
+
+
+@pytest.mark.slow
 def test_a_world_process_killed_mid_run_is_reported_within_two_seconds(tmp_path):
     """kill -9 of `cosim world`: the ego ends the episode with the cause, not after the 30 s timeout."""
     import signal
