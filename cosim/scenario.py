@@ -234,7 +234,10 @@ def _from_working_dir(dotted: str, value: Any) -> str | None:
     if not isinstance(value, str) or Path(value).is_absolute() or not _is_path_field(dotted):
         return None
     here = Path.cwd() / value
-    return str(here.resolve()) if here.exists() else None
+    try:
+        return str(here.resolve()) if here.exists() else None
+    except (OSError, ValueError):  # a name the file system refuses (too long, a NUL) is no file here
+        return None
 
 
 def _is_path_field(dotted: str) -> bool:

@@ -79,8 +79,9 @@ def test_world_on_a_busy_or_malformed_endpoint(capsys, tmp_path):
         busy.bind(("127.0.0.1", 0))
         busy.listen()
         port = busy.getsockname()[1]
-        one_line(capsys, ["world", WET, "--listen", f"tls/127.0.0.1:{port}", "--tls", str(tmp_path / "tls")],
-                 "--listen")
+        err = one_line(capsys, ["world", WET, "--listen", f"tls/127.0.0.1:{port}", "--tls", str(tmp_path / "tls")],
+                       "--listen", "Address already in use")
+        assert ".rs:" not in err  # Zenoh's own source locations are left out
         one_line(capsys, ["world", WET, "--listen", f"tcp/127.0.0.1:{port}", "--insecure"], "--listen")
     one_line(capsys, ["world", WET, "--listen", "nonsense"], "--listen")
 
@@ -154,3 +155,9 @@ def test_a_friction_preview_of_any_length_is_a_clean_run(tmp_path):
     assert main(["run", WET, "--out", str(out), "--set", "v2x.preview_m=99999999999999999999",
                  "--set", "duration_s=null", "--set", "steps=40"]) == 0
     assert (out / "metrics.json").is_file()
+
+
+@pytest.mark.parametrize("field", ["road.net", "road.routes", "v2x.keys"])
+def test_a_file_name_the_file_system_refuses_is_one_line(capsys, tmp_path, field):
+    """Found by the fuzz test: a 300-character name made `Path.is_file` raise (ENAMETOOLONG) in the run."""
+    one_line(capsys, ["run", WET, "--out", str(tmp_path / "o"), "--set", f"{field}={'x' * 300}"], field)

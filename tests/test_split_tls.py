@@ -150,14 +150,3 @@ def test_a_peer_with_the_worlds_certificate_cannot_put_ego_keys(pair):
     finally:
         rogue.close()
 
-
-def test_a_world_on_a_port_in_use_is_one_line_without_zenohs_source_locations(tmp_path, capsys):
-    files = make_tls_files(tmp_path / "tls")
-    endpoint = free_tcp_endpoint(protocol="tls")
-    taken = open_split_session(listen=[endpoint], tls=files["world"])
-    try:
-        assert main(["world", WET, "--listen", endpoint, "--tls", str(tmp_path / "tls")]) == 2
-    finally:
-        taken.close()
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "Address already in use" in err[0] and ".rs:" not in err[0], err

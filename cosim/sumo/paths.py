@@ -50,7 +50,11 @@ def resolve_input(path: Path, base_dir: Path | None, field: str, expected: str) 
     """
     tried = candidates(Path(path), base_dir)
     for c in tried:
-        if c.is_file():
-            return c.resolve()
+        try:
+            if c.is_file():
+                return c.resolve()
+        except OSError as exc:  # a name the file system refuses (too long, say): is_file raises on it
+            raise CosimError(f"{field}: {str(path)[:80]}{'...' if len(str(path)) > 80 else ''} is not a usable "
+                             f"file name ({exc.strerror})") from None
     where = ", ".join(str(c) for c in tried)
     raise CosimError(f"{field}: file {path} does not exist (looked at {where}; expected {expected})")
