@@ -21,6 +21,7 @@ from cosim.errors import CosimError
 from v2x.sessions import TlsFiles
 
 _NAME_MISMATCH = (62, 64)  # OpenSSL's X509_V_ERR_HOSTNAME_MISMATCH, X509_V_ERR_IP_ADDRESS_MISMATCH
+_OUT_OF_DATE = (9, 10)  # X509_V_ERR_CERT_NOT_YET_VALID, X509_V_ERR_CERT_HAS_EXPIRED (the certificate or its CA)
 
 
 def endpoint_host_port(endpoint: str) -> tuple[str, int]:
@@ -89,6 +90,11 @@ def check_world_certificate(endpoint: str, tls: TlsFiles, timeout_s: float = 2.0
                 raise CosimError(f"--connect {endpoint}: the world's certificate does not name {host} (it names "
                                  f"{names}); make the certificates with `cosim keys SCENARIO FILE --tls DIR --host "
                                  f"{host}` and give the world its new world.pem and world.key") from None
+            if exc.verify_code in _OUT_OF_DATE:  # "certificate has expired", "certificate is not yet valid"
+                state = exc.verify_message.removeprefix("certificate ")
+                raise CosimError(f"--connect {endpoint}: the world's certificate (or its CA) {state}; make new "
+                                 "certificates for both hosts with `cosim keys SCENARIO FILE --tls DIR [--days N]` "
+                                 "(and check both hosts' clocks)") from None
             raise CosimError(f"--connect {endpoint}: the world's certificate is not signed by this ego's CA "
                              f"({tls.ca}: {exc.verify_message}); both hosts need the ca.pem of one "
                              "`cosim keys ... --tls DIR`") from None

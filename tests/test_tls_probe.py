@@ -79,6 +79,17 @@ def test_a_world_of_another_ca_is_named_as_such(tmp_path):
         world.close()
 
 
+def test_an_expired_world_certificate_is_named_as_such(tmp_path):
+    files = make_tls_files(tmp_path / "tls", days=2e-5)  # 1.7 s (and 5 min back, for clock skew)
+    world, endpoint = world_at("127.0.0.1", files)
+    try:
+        time.sleep(2.0)
+        with pytest.raises(CosimError, match=r"the world's certificate \(or its CA\) has expired; .*--days N"):
+            check_world_certificate(endpoint, files["ego"])
+    finally:
+        world.close()
+
+
 def test_a_world_that_refuses_the_egos_certificate_says_so(tmp_path):
     world_files, other = make_tls_files(tmp_path / "world"), make_tls_files(tmp_path / "other")
     mixed = tmp_path / "mixed"  # the world's CA, but an ego certificate another CA signed
