@@ -288,9 +288,10 @@ def world_factory(args: argparse.Namespace, overrides: list[str], scenario):
             proc, endpoint = spawn_world(args.scenario, overrides, tls_dir, cpu=stack.enter_context(one_core()))
         else:
             tls = role_files(Path(args.tls), "ego") if args.tls is not None else None
-            if tls is not None:  # a certificate the world would refuse: say so now, not after Zenoh's 30 s
-                from cosim.tls_probe import check_world_certificate
+            if tls is not None:  # a certificate either side would refuse: say so now, not after Zenoh's 30 s
+                from cosim.tls_probe import check_own_certificates, check_world_certificate
 
+                check_own_certificates(tls, "ego")
                 check_world_certificate(endpoint, tls)
         try:
             try:
@@ -365,6 +366,10 @@ def _cmd_world(args: argparse.Namespace) -> int:
     if args.wait_s is not None and not (math.isfinite(args.wait_s) and args.wait_s > 0.0):
         raise CosimError(f"--wait-s {args.wait_s}: expected a number of seconds > 0")
     tls = role_files(Path(args.tls), "world") if args.tls is not None else None
+    if tls is not None:
+        from cosim.tls_probe import check_own_certificates
+
+        check_own_certificates(tls, "world")
     scenario = load_scenario(args.scenario, args.set)
     require_route(scenario, args.scenario)
     return serve_world(scenario, args.listen, tls, args.wait_s)

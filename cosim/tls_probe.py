@@ -55,6 +55,26 @@ def _certificate_names(host: str, port: int, timeout_s: float) -> list[str]:
         [str(v) for v in san.value.get_values_for_type(x509.IPAddress)]
 
 
+def check_own_certificates(tls: TlsFiles, role: str) -> None:
+    """Raise :class:`CosimError` if this side's CA or certificate is out of date (the peer would refuse it)."""
+    import datetime as dt
+
+    from cryptography import x509
+
+    now = dt.datetime.now(dt.UTC)
+    for what, path in (("CA", tls.ca), (f"{role}'s certificate", tls.cert)):
+        try:
+            cert = x509.load_pem_x509_certificate(path.read_bytes())
+        except (OSError, ValueError) as exc:
+            raise CosimError(f"--tls: {path} is not a PEM certificate ({exc})") from None
+        start, end = cert.not_valid_before_utc, cert.not_valid_after_utc
+        if not start <= now <= end:
+            state = f"expired on {end:%Y-%m-%d %H:%M} UTC" if now > end else \
+                f"is valid only from {start:%Y-%m-%d %H:%M} UTC"
+            raise CosimError(f"--tls: the {what} ({path}) {state}; make new certificates for both hosts with "
+                             "`cosim keys SCENARIO FILE --tls DIR [--days N]` (and check this host's clock)")
+
+
 def check_world_certificate(endpoint: str, tls: TlsFiles, timeout_s: float = 2.0, handshake_s: float = 5.0,
                             alert_wait_s: float = 0.3) -> None:
     """Raise :class:`CosimError` if the world at ``endpoint`` (``tls/HOST:PORT``) would not take this ego.

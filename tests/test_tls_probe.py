@@ -139,3 +139,14 @@ def test_cosim_run_connect_to_a_wrongly_named_world_exits_2_at_once(tmp_path, ca
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "--host 127.0.0.2" in err[0], err
     assert took < 10.0  # not Zenoh's 30 s wait for a peer
+
+
+@pytest.mark.parametrize("command", ["run", "world"])
+def test_an_expired_certificate_of_ones_own_is_one_line_before_any_link(tmp_path, capsys, command):
+    make_tls_files(tmp_path / "tls", days=2e-5)
+    time.sleep(2.0)
+    argv = (["run", WET, "--connect", free_tcp_endpoint(protocol="tls"), "--out", str(tmp_path / "run")]
+            if command == "run" else ["world", WET, "--listen", free_tcp_endpoint(protocol="tls")])
+    assert main([*argv, "--tls", str(tmp_path / "tls")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "expired on" in err[0] and "--days N" in err[0], err
