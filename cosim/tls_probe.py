@@ -7,6 +7,9 @@ ego's certificate and the same checks Zenoh makes: the CA, the name (Zenoh's
 ``verify_name_on_connect``), and the world's verdict on the ego's certificate. On a definite
 mismatch it stops at once with the fix.
 
+:func:`check_own_certificates` checks this side's CA and certificate dates before anything is opened
+(`cosim world` and `cosim run --connect` both call it).
+
 Nothing listening yet is not an error: the world may start after the ego, and Zenoh keeps trying
 (the 30 s wait then tells). A world that accepts the probe sees one TLS connection that closes
 before Zenoh's own handshake; the run's bytes do not change (`tests/test_split_two_hosts.py`).
