@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import copy
 import itertools
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, ClassVar, Literal
@@ -231,7 +232,7 @@ def _from_working_dir(dotted: str, value: Any) -> str | None:
     """A file path typed on the command line is relative to where the user is: the absolute path of a relative
     ``value`` of a path field when it exists under the working directory; None to keep ``value`` (then it
     resolves as in the file: the scenario's folder, and the bundled nets for ``sumo_nets/...``)."""
-    if not isinstance(value, str) or Path(value).is_absolute() or not _is_path_field(dotted):
+    if not isinstance(value, str) or not value or Path(value).is_absolute() or not _is_path_field(dotted):
         return None
     here = Path.cwd() / value
     try:
@@ -256,8 +257,6 @@ def _is_path_field(dotted: str) -> bool:
 
 def _leaf_types(annotations: list[Any]) -> list[Any]:
     """Every type inside the annotations: through Optional, unions, Annotated, tuples and lists."""
-    import typing
-
     out, todo = [], list(annotations)
     while todo:
         a = todo.pop()
