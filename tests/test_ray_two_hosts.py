@@ -58,6 +58,14 @@ def cluster(tmp_path_factory):
                     if node.poll() is not None or time.monotonic() > deadline:
                         pytest.fail(f"the Ray {role} did not start: {log_path.read_text()[-2000:]}")
                     time.sleep(0.2)
+            # both nodes' CPUs are the cluster's before the study starts (a task that finds one node only runs there)
+            probe = (f"import ray, sys; ray.init(address='{HEAD_IP}:{PORT}', logging_level='ERROR', "
+                     "log_to_driver=False); sys.exit(0 if ray.cluster_resources().get('CPU', 0) >= 2 else 1)")
+            deadline = time.monotonic() + 60
+            while subprocess.run(on(ns["head"], sys.executable, "-c", probe), env=env,
+                                 capture_output=True).returncode != 0:
+                assert time.monotonic() < deadline, "the worker node never joined the cluster"
+                time.sleep(0.5)
             yield ns, env
     finally:
         for node in nodes:  # ended with everything else in its namespace
