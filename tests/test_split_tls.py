@@ -149,4 +149,3 @@ def test_a_peer_with_the_worlds_certificate_cannot_put_ego_keys(pair):
         assert at_world.keys == ["cosim/r/road"]
     finally:
         rogue.close()
-
