@@ -89,6 +89,9 @@ def check_world_certificate(endpoint: str, tls: TlsFiles, timeout_s: float = 2.0
     ``alert_wait_s`` is how long this waits for one.
     """
     host, port = endpoint_host_port(endpoint)
+    if ":" in host:  # Zenoh 1.10's TLS link passes "[::1]" on as a DNS name: "invalid dns name", retried forever
+        raise CosimError(f"--connect {endpoint}: Zenoh's TLS link cannot connect to an IPv6 address; give the "
+                         "world's host by a DNS name (and that name to `cosim keys ... --host NAME`) or by IPv4")
     ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)  # verifies the chain and the name, as Zenoh does
     try:
         ctx.load_verify_locations(cafile=str(tls.ca))

@@ -107,6 +107,34 @@ def test_a_world_that_refuses_the_egos_certificate_says_so(tmp_path):
         world.close()
 
 
+def test_an_ipv6_address_zenohs_tls_link_cannot_reach_is_refused_with_what_works(tmp_path):
+    files = make_tls_files(tmp_path / "tls")  # its certificates name ::1, but Zenoh reads "[::1]" as a DNS name
+    with pytest.raises(CosimError, match="cannot connect to an IPv6 address; .*DNS name .* IPv4"):
+        check_world_certificate("tls/[::1]:7447", files["ego"])
+
+
+def test_zenohs_tls_link_still_cannot_reach_an_ipv6_address(tmp_path):
+    """Why the refusal above: over IPv4 the same pair links in ~0.05 s. When a Zenoh release links here, this
+    fails: then lift the refusal in `check_world_certificate`."""
+    import socket
+
+    files = make_tls_files(tmp_path / "tls")
+    try:
+        with socket.socket(socket.AF_INET6) as probe:
+            probe.bind(("::1", 0))
+            endpoint = f"tls/[::1]:{probe.getsockname()[1]}"
+    except OSError as exc:
+        pytest.skip(f"no IPv6 loopback here: {exc}")
+    world = open_split_session(listen=[endpoint], tls=files["world"])
+    ego = open_split_session(connect=[endpoint], tls=files["ego"])
+    try:
+        time.sleep(3.0)  # Zenoh retries after 1 s and 2 s: both fail at once ("invalid dns name")
+        assert not list(ego.info.peers_zid())
+    finally:
+        ego.close()
+        world.close()
+
+
 def test_nothing_listening_is_left_to_zenohs_wait(tmp_path):
     files = make_tls_files(tmp_path / "tls")
     check_world_certificate(free_tcp_endpoint(protocol="tls"), files["ego"])  # no error: the world may come later
