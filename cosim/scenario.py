@@ -213,19 +213,7 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
     data.setdefault("name", path.stem)
     for item in overrides:
         apply_override(data, item)
-        key, _, _ = item.partition("=")
-        value = _from_working_dir(key, get_field(data, key))
-        if value is not None:
-            set_field(data, key, value, f"--set {item!r}")
     return validate_scenario(data, source=str(path), base_dir=path.parent)
-
-
-def get_field(data: dict[str, Any], dotted: str) -> Any:
-    """data[a][b][c] for dotted 'a.b.c' as `set_field` left it (a number indexes a list)."""
-    node: Any = data
-    for part in dotted.split("."):
-        node = node[int(part)] if isinstance(node, list) else node[part]
-    return node
 
 
 def _from_working_dir(dotted: str, value: Any) -> str | None:
@@ -277,7 +265,10 @@ def validate_scenario(data: dict[str, Any], source: str = "scenario", base_dir: 
 
 
 def apply_override(data: dict[str, Any], item: str) -> None:
-    """`a.b.c=value` sets data['a']['b']['c'] to the YAML value of `value`; a number indexes a list (`rsus.0`)."""
+    """`a.b.c=value` sets data['a']['b']['c'] to the YAML value of `value`; a number indexes a list (`rsus.0`).
+
+    A relative file path for a path field is taken from the working directory when it is there
+    (`_from_working_dir`)."""
     key, sep, raw = item.partition("=")
     if not sep or not key or any(not part for part in key.split(".")):
         raise CosimError(f"--set {item!r}: expected dotted.key=value")
@@ -285,7 +276,8 @@ def apply_override(data: dict[str, Any], item: str) -> None:
         value = parse_yaml(raw, f"--set {key}") if raw != "" else ""
     except CosimError:
         raise CosimError(f"--set {item!r}: the value is not valid YAML") from None
-    set_field(data, key, value, f"--set {item!r}")
+    here = _from_working_dir(key, value)
+    set_field(data, key, value if here is None else here, f"--set {item!r}")
 
 
 def set_field(data: dict[str, Any], dotted: str, value: Any, where: str) -> None:
