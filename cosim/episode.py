@@ -11,7 +11,9 @@ business (`cosim.world`), chosen by the caller.
 from __future__ import annotations
 
 import contextlib
+import gc
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -88,6 +90,7 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, world: WorldFactory = emb
                 v2x.share_residual(scheduler.residual)  # one filter for both readers of the residual
             plant = Plant(scenario.params(), scenario.plant, episode_rng(spec), getattr(road, "mu_at", None))
             try:
+                stack.enter_context(_setup_frozen())
                 t_loop = time.perf_counter()
                 for k in range(steps):
                     sample = road.advance(k)
@@ -128,6 +131,22 @@ def run_episode(scenario: Scenario, spec: EpisodeSpec, world: WorldFactory = emb
         raise EpisodeInterrupted(_result(spec, scenario, rec, x, done, error, road, summary, controller,
                                          scheduler, 0.0)) from None
     return _result(spec, scenario, rec, x, done, error, road, summary, controller, scheduler, t_loop)
+
+
+@contextlib.contextmanager
+def _setup_frozen() -> Iterator[None]:
+    """The objects alive when the loop starts (SUMO's and Zenoh's bindings, modules, the scenario, the
+    controllers) left out of the cyclic collector's scans while it runs: a full collection then walks only
+    what the loop made. Frozen objects that become garbage are collected after it. A process that froze
+    its heap itself (a fork server, say) is left as it is."""
+    if gc.get_freeze_count():
+        yield
+        return
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 class EpisodeInterrupted(KeyboardInterrupt):
