@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+import msgspec
 import numpy as np
 
 
-@dataclass(frozen=True)
-class Observation:
+class Observation(msgspec.Struct, frozen=True):
     """What a controller sees at step k.
 
     Attributes
@@ -25,7 +24,7 @@ class Observation:
 
     x: np.ndarray
     delta_prev_rad: float = 0.0
-    kappa_preview: np.ndarray = field(default_factory=lambda: np.zeros(1))
+    kappa_preview: np.ndarray = msgspec.field(default_factory=lambda: np.zeros(1))
     lam: float = 0.0
     mu_estimate: float | None = None
     friction_ahead: Any = None  # controllers.schedulers.base.FrictionAhead

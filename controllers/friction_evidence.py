@@ -39,8 +39,8 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
 
+import msgspec
 import numpy as np
 
 from controllers.schedulers.residual import KalmanResidual, ResidualSignal
@@ -48,8 +48,7 @@ from controllers.tyre import GRAVITY_MPS2
 from controllers.vehicle import VehicleParams, discrete_model
 
 
-@dataclass(frozen=True)
-class FrictionEvidence:
+class FrictionEvidence(msgspec.Struct, frozen=True):
     """Friction under the ego must lie in [mu_low, mu_high] (0 / inf where that side says nothing)."""
 
     mu_low: float

@@ -24,9 +24,9 @@ model exactly. When phi >= 1 the curve cannot be held: the axle saturates
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from functools import lru_cache
 
+import msgspec
 import numpy as np
 
 from controllers.vehicle import DiscreteModel, VehicleParams, discrete_model
@@ -34,8 +34,7 @@ from controllers.vehicle import DiscreteModel, VehicleParams, discrete_model
 GRAVITY_MPS2 = 9.81
 
 
-@dataclass(frozen=True)
-class AxleLinearisation:
+class AxleLinearisation(msgspec.Struct, frozen=True):
     """F_y ~ c_tan * alpha + force_offset_n, valid around the steady-state slip."""
 
     c_tan_n_per_rad: float

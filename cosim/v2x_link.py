@@ -19,9 +19,9 @@ from __future__ import annotations
 import math
 from bisect import bisect_left, bisect_right
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from typing import Any
 
+import msgspec
 import numpy as np
 
 from controllers.friction_evidence import OwnFrictionEvidence
@@ -133,11 +133,10 @@ class RouteLocator:
         return hit
 
 
-@dataclass
-class EgoV2XStatus:
+class EgoV2XStatus(msgspec.Struct):
     friction_ahead: FrictionAhead | None
     weather: WeatherNow | None
-    trace: dict[str, float] = field(default_factory=dict)
+    trace: dict[str, float] = msgspec.field(default_factory=dict)
     silent_s: float | None = None  # since any source was last heard (accepted); None: never heard
 
 

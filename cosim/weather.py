@@ -44,6 +44,7 @@ import bisect
 from dataclasses import dataclass
 from typing import Annotated, ClassVar, Literal
 
+import msgspec
 import numpy as np
 from pydantic import BeforeValidator, Field, PlainSerializer, model_validator
 
@@ -178,8 +179,7 @@ WeatherEvent = Annotated[
 ]
 
 
-@dataclass(frozen=True)
-class Conditions:
+class Conditions(msgspec.Struct, frozen=True):
     """Surface at one place and time: state, μ, and the rain intensity in effect (mm/h, 0 = none)."""
 
     state: SurfaceState

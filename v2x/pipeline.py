@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+
+import msgspec
 
 from v2x.bus import BusPublisher, BusSubscriber
 from v2x.channel import ChannelModel
@@ -23,8 +24,7 @@ from v2x.sources import Outgoing
 from v2x.world_model import WorldModel
 
 
-@dataclass(frozen=True)
-class SendReport:
+class SendReport(msgspec.Struct, frozen=True):
     """What happened to one step's outgoing messages."""
 
     step: int
@@ -83,8 +83,7 @@ class PublisherSide:
         return SendReport(step, len(outgoing), lost, dropped, published)
 
 
-@dataclass(frozen=True)
-class ReceiveReport:
+class ReceiveReport(msgspec.Struct, frozen=True):
     """What the ego side got at one step."""
 
     step: int

@@ -16,8 +16,9 @@ import enum
 import hashlib
 import math
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
+import msgspec
 from nacl.bindings import crypto_sign, crypto_sign_open, crypto_sign_seed_keypair
 from nacl.exceptions import BadSignatureError
 from nacl.signing import SigningKey, VerifyKey
@@ -113,7 +114,7 @@ class TrustList:
     Use :meth:`from_entries` or :meth:`from_seeds`; duplicate names or key ids are a :class:`V2XError`.
     """
 
-    entries: Mapping[bytes, TrustEntry] = field(default_factory=dict)
+    entries: Mapping[bytes, TrustEntry] = msgspec.field(default_factory=dict)
 
     @classmethod
     def from_entries(cls, entries: Iterable[TrustEntry]) -> TrustList:
@@ -195,8 +196,7 @@ class VerifierConfig(Params):
         return self
 
 
-@dataclass(frozen=True)
-class VerifiedMessage:
+class VerifiedMessage(msgspec.Struct, frozen=True):
     """An accepted message: who sent it (trust-list name), envelope header and decoded payload."""
 
     sender: str

@@ -13,9 +13,9 @@ from __future__ import annotations
 import hashlib
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from types import MappingProxyType
 
+import msgspec
 import numpy as np
 from pydantic import Field, model_validator
 
@@ -40,8 +40,7 @@ from v2x.messages import (
 from v2x.params import Params
 
 
-@dataclass(frozen=True)
-class Outgoing:
+class Outgoing(msgspec.Struct, frozen=True):
     """A message a source wants to send this step.
 
     ``tx_xy_m`` is the sender's position for the channel distance; ``None`` for a sender whose
@@ -197,8 +196,7 @@ class RoadsideUnit:
         return out
 
 
-@dataclass(frozen=True)
-class VehicleObservation:
+class VehicleObservation(msgspec.Struct, frozen=True):
     """What the caller knows about one vehicle this step (``mu_reading`` e.g. from device.friction)."""
 
     vehicle_id: str
@@ -283,8 +281,7 @@ class VehicleReporter:
         return out
 
 
-@dataclass(frozen=True)
-class WeatherState:
+class WeatherState(msgspec.Struct, frozen=True):
     """Ground-truth weather the service reports."""
 
     precipitation: PrecipitationType = PrecipitationType.NONE

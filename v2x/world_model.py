@@ -30,8 +30,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 
+import msgspec
 from pydantic import Field
 
 from v2x.messages import (
@@ -62,8 +62,7 @@ class WorldModelConfig(Params):
     misbehaviour: MisbehaviourConfig = MisbehaviourConfig()
 
 
-@dataclass(frozen=True)
-class FrictionEstimate:
+class FrictionEstimate(msgspec.Struct, frozen=True):
     """Lowest fused friction within the preview window.
 
     Attributes
@@ -96,8 +95,7 @@ class FrictionEstimate:
     senders: tuple[str, ...]
 
 
-@dataclass(frozen=True)
-class WeatherInfo:
+class WeatherInfo(msgspec.Struct, frozen=True):
     """The latest valid weather broadcast, who sent it and how old it is."""
 
     broadcast: WeatherBroadcast
@@ -105,8 +103,7 @@ class WeatherInfo:
     age_s: float
 
 
-@dataclass(frozen=True, slots=True)
-class _Obs:
+class _Obs(msgspec.Struct, frozen=True):
     mu: float
     sigma: float
     time_s: float
@@ -124,8 +121,7 @@ _BOUND_MIN_MU = 1e-3
 _BOUND_VAR = (1e-200, 1e200)
 
 
-@dataclass(frozen=True, slots=True)
-class _FreshCell:
+class _FreshCell(msgspec.Struct, frozen=True):
     """A bin's observations valid at every time in (lo_s, hi_s], in the cell's order, and their bound.
 
     ``floor_mu`` (the lowest mu) is None where the bound does not apply; ``max_var`` is the largest

@@ -9,17 +9,16 @@ value (`signals.LinkLossSignal`); a road where V2X never spoke keeps it nominal.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
+import msgspec
 import numpy as np
 
 if TYPE_CHECKING:
     from controllers.schedulers.residual import KalmanResidual
 
 
-@dataclass(frozen=True)
-class FrictionAhead:
+class FrictionAhead(msgspec.Struct, frozen=True):
     """Friction reported over V2X within the preview distance (the minimum over it)."""
 
     mu: float
@@ -28,16 +27,14 @@ class FrictionAhead:
     distance_m: float = 0.0  # from the ego to the start of that worst stretch
 
 
-@dataclass(frozen=True)
-class WeatherNow:
+class WeatherNow(msgspec.Struct, frozen=True):
     """The latest weather broadcast the ego accepted."""
 
     surface: str  # a surface state's label (the engine passes v2x.messages.SurfaceState.label)
     age_s: float
 
 
-@dataclass(frozen=True)
-class SchedulerInputs:
+class SchedulerInputs(msgspec.Struct, frozen=True):
     t_s: float
     x: np.ndarray
     delta_prev_rad: float = 0.0
