@@ -16,7 +16,7 @@ import enum
 import hashlib
 import math
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import msgspec
 from nacl.bindings import crypto_sign, crypto_sign_open, crypto_sign_seed_keypair
@@ -114,7 +114,7 @@ class TrustList:
     Use :meth:`from_entries` or :meth:`from_seeds`; duplicate names or key ids are a :class:`V2XError`.
     """
 
-    entries: Mapping[bytes, TrustEntry] = msgspec.field(default_factory=dict)
+    entries: Mapping[bytes, TrustEntry] = field(default_factory=dict)
 
     @classmethod
     def from_entries(cls, entries: Iterable[TrustEntry]) -> TrustList:

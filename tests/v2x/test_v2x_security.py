@@ -75,6 +75,14 @@ def test_keys_are_deterministic_and_key_id_is_hashedid8():
     assert Signer.from_seed("x", "s").key_id == key_id_of(a.verify_key)
 
 
+def test_an_empty_trust_list_trusts_no_one():
+    empty = TrustList()
+    assert dict(empty.entries) == {} and empty.get(key_id_of(signing_key_from_seed("s").verify_key)) is None
+    message = Signer.from_seed("veh", "seed/veh").sign(MessageKind.FRICTION, encode(report()), 1.0)
+    verifier = Verifier(empty)
+    assert verifier.verify(message, 1.0) is None and verifier.counts[RejectReason.UNTRUSTED_KEY.value] == 1
+
+
 def test_signer_numbers_messages():
     signer = Signer.from_seed("veh", "seed/veh")
     seqs = [decode(signer.sign(MessageKind.FRICTION, encode(report()), 1.0), SignedMessage).seq for _ in range(3)]
