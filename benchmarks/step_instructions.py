@@ -99,6 +99,8 @@ def measure(steps: int, overrides: list[str], out: Path) -> tuple[Counter[str], 
 
 
 def group_of(obj: str) -> str:
+    if "__mypyc." in obj:  # the shared library of a tree compiled by `step_mypyc.py`: "<hash>__mypyc.cpython-..."
+        return "our modules compiled by mypyc (step_mypyc.py)"
     return next((label for label, prefixes in GROUPS if obj.startswith(prefixes)), "other")
 
 
