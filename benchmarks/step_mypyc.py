@@ -14,7 +14,10 @@ What mypyc needs that the code does not give it, done in the copy only:
 - `RouteLocator` ranges over numpy integers where mypy infers `int`;
 - Zenoh's stub types `matching_status` as `bool`; it is an object;
 - `v2x/inbox.py` stays interpreted: its `_thread` attribute becomes the C field `__thread`, a
-  GCC keyword (a mypyc bug).
+  GCC keyword (a mypyc bug);
+- mypy's type errors that do not stop compiling are silenced (`MYPY_CONFIG`: mostly pydantic
+  constructors, which mypy reads without pydantic's plugin, and Optional attributes), and so is
+  GCC's warning on `x != x`, the NaN tests.
 
 Needs `pip install mypy==2.4.1` and a C compiler. Run: `python benchmarks/step_mypyc.py [--pairs 5]`.
 """
