@@ -2,8 +2,10 @@
 
 Each listed method is wrapped with a perf_counter timer (nested pieces are included in their
 callers, so the rows do not add up); the loop total is the best of the repeats, the rows are
-from that repeat. Run: `python benchmarks/step_breakdown.py [--controller hybrid] [--set KEY=VALUE ...]
-[--method module.Class.method ...]`.
+from that repeat. `--matvec-kb 512` adds a bare float64 matrix-vector product of that size to
+every step, to see what reading the SAC layer's bytes costs the rest of the step. Run:
+`python benchmarks/step_breakdown.py [--controller hybrid] [--set KEY=VALUE ...]
+[--method module.Class.method ...] [--matvec-kb KB]`.
 """
 
 from __future__ import annotations
@@ -11,10 +13,14 @@ from __future__ import annotations
 import argparse
 import functools
 import importlib
+import math
 import time
 from collections import defaultdict
 
+import numpy as np
+
 from cosim.episode import run_episode
+from cosim.plant import Plant
 from cosim.scenario import load_scenario
 from v2x.affinity import one_core
 
@@ -58,17 +64,37 @@ def wrap(path: str, seconds: dict[str, float], calls: dict[str, int]) -> None:
     setattr(cls, name, timed)
 
 
+def add_matvec_per_step(kb: int) -> None:
+    """Before every plant step, multiply a float64 square matrix of ``kb`` KB by a vector: a cache-pressure
+    probe (the SAC actor's hidden layer is 512 KB) whose own cost, warm, is a few microseconds."""
+    n = math.isqrt(kb * 1024 // 8)
+    rng = np.random.default_rng(0)
+    w, h = rng.random((n, n)), rng.random(n)
+    step = Plant.step
+
+    @functools.wraps(step)
+    def step_after_matvec(self, *args, **kwargs):
+        w @ h
+        return step(self, *args, **kwargs)
+
+    Plant.step = step_after_matvec
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--controller", default="hybrid")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--method", action="append", default=None, help="module.Class.method to time (repeatable)")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--matvec-kb", type=int, default=0,
+                        help="also read a float64 matrix of this size once a step (cache pressure; SAC's layer: 512)")
     args = parser.parse_args()
     seconds: dict[str, float] = defaultdict(float)
     calls: dict[str, int] = defaultdict(int)
     for path in args.method or PIECES:
         wrap(path, seconds, calls)
+    if args.matvec_kb:  # after the timers: no row includes the probe
+        add_matvec_per_step(args.matvec_kb)
     scenario = load_scenario("scenarios/wet_curve.yaml",
                              [f"controller.kind={args.controller}", f"steps={STEPS}", "duration_s=null", *args.set])
     best = None
@@ -81,7 +107,8 @@ def main() -> None:
             if best is None or res.loop_s < best[0]:
                 best = (res.loop_s, dict(seconds), dict(calls))
     loop_s, secs, n = best
-    print(f"wet_curve, {STEPS} steps, controller {args.controller}, CPU {cpu}: "
+    probe = f", a {args.matvec_kb} KB matvec a step" if args.matvec_kb else ""
+    print(f"wet_curve, {STEPS} steps, controller {args.controller}{probe}, CPU {cpu}: "
           f"{loop_s / STEPS * 1e6:.1f} us/step ({STEPS / loop_s:.0f} steps/s, timers included)")
     for path, s in sorted(secs.items(), key=lambda kv: -kv[1]):
         print(f"  {path:<58} {s / STEPS * 1e6:7.1f} us/step  {n[path] / STEPS:5.2f} calls/step")
