@@ -8,7 +8,10 @@ The default window, steps 100-600, is the busy half of the route (about one V2X 
 four vehicles in the ego's context). Instruction counts are exact and repeatable where wall time
 on this machine is not, but they are not time: libsodium's field arithmetic retires several
 instructions per cycle, the interpreter far fewer. Zenoh's runtime threads are summed on one line.
-Needs valgrind. Run: `python benchmarks/step_instructions.py [--long 600] [--short 100] [--set KEY=VALUE ...]`.
+`--cache-sim` also counts, the same way, the misses of a simulated 2 MB L2 (callgrind's last-level
+cache, LRU): the reads the step sends on to this machine's shared L3.
+Needs valgrind. Run: `python benchmarks/step_instructions.py [--long 600] [--short 100] [--cache-sim]
+[--set KEY=VALUE ...]`.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from collections import Counter
 from pathlib import Path
 
 SCENARIO = "scenarios/wet_curve.yaml"
+L2_BYTES = 2 << 20  # this machine's L2 per core (`lscpu`: 4 MiB in 2 instances)
 # library groups, by the start of the shared object's file name
 GROUPS = (
     ("CPython interpreter and its built-in modules", ("libpython", "python")),
@@ -48,11 +52,12 @@ def episode(steps: int, overrides: list[str]) -> None:
     assert res.error is None, res.error
 
 
-def self_cost_by_object(path: Path) -> Counter[str]:
-    """Instructions executed in each shared object (self cost) from one callgrind output file."""
+def self_cost_by_object(path: Path, events: tuple[str, ...] = ("Ir",)) -> Counter[str]:
+    """The sum of ``events`` (callgrind's names: "Ir" instructions, "DLmr" last-level data read misses, ...)
+    executed in each shared object (self cost) from one callgrind output file."""
     names: dict[str, str] = {}
     cost: Counter[str] = Counter()
-    obj, skip_next = "?", False
+    obj, skip_next, columns = "?", False, [0]
     with path.open() as fh:
         for line in fh:
             head = line[:1]
@@ -60,15 +65,20 @@ def self_cost_by_object(path: Path) -> Counter[str]:
                 if skip_next:  # the inclusive cost of a call: the callee's own lines count it
                     skip_next = False
                     continue
-                parts = line.split()
-                if len(parts) > 1:
-                    cost[obj] += int(parts[1])
+                parts = line.split()  # position, then one count per event (trailing zeros left out)
+                cost[obj] += sum(int(parts[1 + c]) for c in columns if 1 + c < len(parts))
             elif line.startswith("ob="):
                 obj = _name(line[3:].strip(), names)
             elif line.startswith("cob="):  # a callee's object: may define an id that later ob= lines reuse
                 _name(line[4:].strip(), names)
             elif line.startswith("calls="):
                 skip_next = True
+            elif line.startswith("events:"):
+                recorded = line.split()[1:]
+                missing = [e for e in events if e not in recorded]
+                if missing:
+                    raise SystemExit(f"{path} has no {missing} (events: {recorded})")
+                columns = [recorded.index(e) for e in events]
     return cost
 
 
@@ -82,10 +92,11 @@ def _name(spec: str, names: dict[str, str]) -> str:
     return names.get(m.group(1), "?")
 
 
-def measure(steps: int, overrides: list[str], out: Path) -> tuple[Counter[str], int]:
-    """(main thread's instructions by object, the other threads' total) of one episode under callgrind."""
+def measure(steps: int, overrides: list[str], out: Path, cache_sim: bool) -> list[Path]:
+    """Run one episode of ``steps`` under callgrind; its output files, the main thread's first."""
     base = out / f"cg.{steps}.out"
-    cmd = ["valgrind", "--tool=callgrind", "--separate-threads=yes", f"--callgrind-out-file={base}",
+    sim = ["--cache-sim=yes", f"--LL={L2_BYTES},16,64"] if cache_sim else []
+    cmd = ["valgrind", "--tool=callgrind", "--separate-threads=yes", *sim, f"--callgrind-out-file={base}",
            sys.executable, __file__, "--episode", str(steps), *(f"--set={o}" for o in overrides)]
     env = {**os.environ, "PYTHONHASHSEED": "0"}
     run = subprocess.run(cmd, env=env, capture_output=True, text=True)
@@ -94,8 +105,7 @@ def measure(steps: int, overrides: list[str], out: Path) -> tuple[Counter[str], 
     threads = sorted(out.glob(f"cg.{steps}.out-*"))
     if not threads:
         raise SystemExit(f"no callgrind output for {steps} steps in {out}")
-    others = sum(sum(self_cost_by_object(t).values()) for t in threads[1:])
-    return self_cost_by_object(threads[0]), others
+    return threads
 
 
 def group_of(obj: str) -> str:
@@ -109,6 +119,8 @@ def main() -> None:
     parser.add_argument("--long", type=int, default=600)
     parser.add_argument("--short", type=int, default=100)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--cache-sim", action="store_true",
+                        help="also count the misses of a simulated L2 of this machine's size (about twice as slow)")
     parser.add_argument("--episode", type=int, help=argparse.SUPPRESS)  # the child under valgrind
     args = parser.parse_args()
     if args.episode is not None:
@@ -121,26 +133,35 @@ def main() -> None:
     n = args.long - args.short
     with tempfile.TemporaryDirectory(prefix="cosim-callgrind-") as tmp:
         print(f"callgrind: {args.long} and {args.short} steps (each takes minutes) ...", flush=True)
-        (long_main, long_others), (short_main, short_others) = (
-            measure(s, args.set, Path(tmp)) for s in (args.long, args.short))
-    per_obj = {o: (long_main[o] - short_main.get(o, 0)) / n for o in long_main}
+        long_run, short_run = (measure(s, args.set, Path(tmp), args.cache_sim) for s in (args.long, args.short))
+        print(f"wet_curve, hybrid, V2X on, embedded, steps {args.short}-{args.long}:")
+        counted = [("instructions", ("Ir",))]
+        if args.cache_sim:
+            counted.append((f"misses of a simulated {L2_BYTES >> 20} MB L2", ("ILmr", "DLmr", "DLmw")))
+        for what, events in counted:
+            long_main, short_main = (self_cost_by_object(run[0], events) for run in (long_run, short_run))
+            print_per_step(what, {o: (long_main[o] - short_main.get(o, 0)) / n for o in long_main})
+        # Zenoh's runtime threads work per wall-clock second, and callgrind stretches wall time ~50x: their
+        # totals are not a cost per step, only a bound on what they take from the main thread's core
+        long_others, short_others = (sum(sum(self_cost_by_object(t).values()) for t in run[1:])
+                                     for run in (long_run, short_run))
+    print(f"  other threads (Zenoh's runtime), whole runs: {long_others:,} instructions ({args.long} steps), "
+          f"{short_others:,} ({args.short} steps)")
+
+
+def print_per_step(what: str, per_obj: dict[str, float]) -> None:
+    """One count per step: its total, by library group, then the top shared objects."""
     total = sum(per_obj.values())
     by_group: Counter[str] = Counter()
-    for obj, ir in per_obj.items():
-        by_group[group_of(obj)] += ir
-    print(f"wet_curve, hybrid, V2X on, embedded, steps {args.short}-{args.long}: "
-          f"{total:,.0f} instructions per step in the main thread")
-    for label, ir in by_group.most_common():
-        if ir < 1:
-            continue
-        print(f"  {ir:12,.0f}  {100 * ir / total:5.1f} %  {label}")
+    for obj, count in per_obj.items():
+        by_group[group_of(obj)] += count
+    print(f"{total:,.0f} {what} per step in the main thread")
+    for label, count in by_group.most_common():
+        if count >= 1:
+            print(f"  {count:12,.0f}  {100 * count / total:5.1f} %  {label}")
     print("  top objects:")
-    for obj, ir in sorted(per_obj.items(), key=lambda kv: -kv[1])[:10]:
-        print(f"  {ir:12,.0f}  {100 * ir / total:5.1f} %  {obj}")
-    # Zenoh's runtime threads work per wall-clock second, and callgrind stretches wall time ~50x: their totals
-    # are not a cost per step, only a bound on what they take from the main thread's core
-    print(f"  other threads (Zenoh's runtime), whole runs: {long_others:,} ({args.long} steps), "
-          f"{short_others:,} ({args.short} steps)")
+    for obj, count in sorted(per_obj.items(), key=lambda kv: -kv[1])[:10]:
+        print(f"  {count:12,.0f}  {100 * count / total:5.1f} %  {obj}")
 
 
 if __name__ == "__main__":
