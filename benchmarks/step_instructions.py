@@ -7,7 +7,9 @@ them (self cost: a library's instructions are its own, not its callers'). Start-
 The default window, steps 100-600, is the busy half of the route (about one V2X message a step,
 four vehicles in the ego's context). Instruction counts are exact and repeatable where wall time
 on this machine is not, but they are not time: libsodium's field arithmetic retires several
-instructions per cycle, the interpreter far fewer. Zenoh's runtime threads are summed on one line.
+instructions per cycle, the interpreter far fewer. Valgrind has no AVX-512, so OpenBLAS runs its
+Haswell (AVX2) kernels here instead of the SkylakeX ones it picks natively on this machine.
+Zenoh's runtime threads are summed on one line.
 `--cache-sim` also counts, the same way, the misses of a simulated 2 MB L2 (callgrind's last-level
 cache, LRU): the reads the step sends on to this machine's shared L3.
 Needs valgrind. Run: `python benchmarks/step_instructions.py [--long 600] [--short 100] [--cache-sim]
