@@ -89,6 +89,8 @@ def main() -> None:
     parser.add_argument("--matvec-kb", type=int, default=0,
                         help="also read a float64 matrix of this size once a step (cache pressure; SAC's layer: 512)")
     args = parser.parse_args()
+    if args.matvec_kb < 0:
+        parser.error("--matvec-kb must be >= 0")
     seconds: dict[str, float] = defaultdict(float)
     calls: dict[str, int] = defaultdict(int)
     for path in args.method or PIECES:
