@@ -58,6 +58,8 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
+    if args.rounds < 1:
+        parser.error("--rounds must be >= 1")
     overrides = ["controller.kind=hybrid", f"steps={STEPS}", "duration_s=null"]
     scenario = load_scenario("scenarios/wet_curve.yaml", overrides)
     loops: dict[str, list[float]] = {"float64": [], "float32": []}

@@ -142,6 +142,8 @@ def main() -> None:
     parser.add_argument("--pairs", type=int, default=5, help="interleaved step_cpu.py pairs (0: none)")
     parser.add_argument("--digest", action="store_true", help=argparse.SUPPRESS)  # the child's work
     args = parser.parse_args()
+    if args.pairs < 0:
+        parser.error("--pairs must be >= 0")
     if args.digest:
         print(json.dumps(digest()))
         return
