@@ -40,6 +40,6 @@ class SacActor:
         w, b = self._w, self._b
         h = np.maximum(w[0] @ h + b[0], 0.0)
         h = np.maximum(w[1] @ h + b[1], 0.0)
-        u = np.tanh(w[2] @ h + b[2])[0]
+        u = float(np.tanh(w[2] @ h + b[2])[0])  # the rest in python floats: the same IEEE operations
         delta = self.low + (u + 1.0) * (self.high - self.low) / 2.0
-        return float(min(max(delta, self.low), self.high))
+        return min(max(delta, self.low), self.high)

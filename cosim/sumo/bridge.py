@@ -251,12 +251,16 @@ class SumoBridge:
     def surface_friction(self, s_m: float | np.ndarray) -> float | np.ndarray:
         """True μ of the route lane at arc length(s) ``s_m``, as last written to SUMO (no SUMO call)."""
         assert self._weather is not None
-        route = self.route
-        mus = np.array([self._weather.current(span.lane_id) for span in route.lanes])
-        s0 = np.array([span.s0_m for span in route.lanes])
-        idx = np.clip(np.searchsorted(s0, s_m, side="right") - 1, 0, len(route.lanes) - 1)
-        out = mus[idx]
-        return float(out) if np.ndim(out) == 0 else out
+        mus = np.array([self._weather.current(lane) for lane in self.lanes_under(s_m)])
+        return float(mus[0]) if np.ndim(s_m) == 0 else mus.reshape(np.shape(s_m))
+
+    def lanes_under(self, s_m: float | np.ndarray) -> list[str]:
+        """The route lane whose span holds each arc length of ``s_m`` (flattened): the later lane where
+        spans share a start, the first or last one beyond the route's ends."""
+        spans = self.route.lanes
+        s0 = np.array([span.s0_m for span in spans])
+        idx = np.clip(np.searchsorted(s0, s_m, side="right") - 1, 0, len(spans) - 1)
+        return [spans[i].lane_id for i in np.ravel(idx)]
 
     # -- internals -------------------------------------------------------------------------------
     def _require(self, what: str) -> ModuleType:
