@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from benchmarks.sumo_rates import bare_step_rate, bridge_step_rate
+from cosim.render_log import MU_EVERY, RenderLog
 from cosim.sumo.bridge import EGO_ID, SumoBridge
 from cosim.sumo.config import TrafficConfig
 from cosim.weather import RainEvent, SurfaceEvent, WeatherTimeline
@@ -65,6 +66,23 @@ def test_friction_under_ego_follows_the_weather_timeline():
     np.testing.assert_allclose(got, want, atol=1e-12)
     assert got[0] == 1.0 and got[-1] == pytest.approx(weather.friction_at(10.0, "approach"))
     assert 0.5 < got[-1] < 0.7
+
+
+def test_render_log_snapshots_are_the_surface_friction_at_each_span_midpoint():
+    weather = WeatherTimeline(events=(RainEvent(t_s=0.0, intensity_mm_h=8.0, edges=("curve",), transition_s=2.0),))
+    with SumoBridge(road("wet_curve", start_offset_m=100.0, weather=weather), DT, 0) as bridge:
+        spans = bridge.route.lanes
+        mids = np.array([0.5 * (sp.s0_m + sp.s1_m) for sp in spans])
+        # a zero-length junction lane shares its start with the next lane: the later one is under it
+        later = [next(n.lane_id for n in spans[i:] if n.s1_m > n.s0_m) for i in range(len(spans))]
+        assert bridge.lanes_under(mids) == later and any(sp.s1_m == sp.s0_m for sp in spans)
+        assert bridge.lanes_under(-5.0) == [spans[0].lane_id] and bridge.lanes_under(1e9) == [spans[-1].lane_id]
+        log, want = RenderLog(), []
+        for k in range(60):  # the curve dries to wet over the first 2 s: the snapshots change
+            log.record(k, bridge.step(), bridge)
+            if k % MU_EVERY == 0:
+                want.append(bridge.surface_friction(mids).tolist())
+    assert log.mu == want and len(want) == 12 and want[0] != want[-1]
 
 
 def test_context_subscription_reports_vehicles_ahead_with_friction_readings():
