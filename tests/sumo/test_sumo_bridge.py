@@ -78,7 +78,7 @@ def test_render_log_snapshots_are_the_surface_friction_at_each_span_midpoint():
         assert bridge.lanes_under(mids) == later and any(sp.s1_m == sp.s0_m for sp in spans)
         assert bridge.lanes_under(-5.0) == [spans[0].lane_id] and bridge.lanes_under(1e9) == [spans[-1].lane_id]
         log, want = RenderLog(), []
-        for k in range(60):  # the curve dries to wet over the first 2 s: the snapshots change
+        for k in range(60):  # rain wets the curve over the first 2 s: the snapshots change
             log.record(k, bridge.step(), bridge)
             if k % MU_EVERY == 0:
                 want.append(bridge.surface_friction(mids).tolist())
