@@ -98,7 +98,7 @@ class OwnFrictionEvidence:
             errors.append(0.0 if phi == 0.0 else force * (3.0 * (1.0 - (1.0 - phi) ** (1.0 / 3.0)) / phi - 1.0))
         d_f, d_r = errors
         nu = p.dt_s * np.array([0.0, 0.0, (d_f + d_r) / p.mass_kg, (p.lf_m * d_f - p.lr_m * d_r) / p.yaw_inertia_kgm2])
-        return self.monitor.params.window_steps * float(nu @ self._s_inv @ nu) / self.monitor.level
+        return self.monitor.params.window_steps * float(np.dot(np.dot(nu, self._s_inv), nu)) / self.monitor.level
 
     def mu_high(self, accel_mps2: float) -> float:
         """a / (phi*(a) g): the highest friction whose steady ratio at a still reaches the mismatch level / margin."""

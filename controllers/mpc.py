@@ -279,8 +279,8 @@ class MpcController:
         self._step_failed = self._step_fell_back = False
         qp = self.qp = self._select_model(obs)
         if self.solver == "fast":
-            u_star = qp.gain @ z
-            if (np.abs(qp.constraint_gain @ z) <= qp.bound).all():
+            u_star = np.dot(qp.gain, z)  # np.dot: @'s BLAS call without the gufunc set-up
+            if (np.abs(np.dot(qp.constraint_gain, z)) <= qp.bound).all():
                 return u_star, False
         if qp is not self._osqp_qp:
             self._osqp_qp = qp

@@ -54,7 +54,7 @@ class DiscreteModel:
 
     def step(self, x: np.ndarray, delta: float, kappa: float = 0.0) -> np.ndarray:
         """One step of Eq. (linmodel) with the curvature disturbance."""
-        x_next = self.A @ x + self.B * delta
+        x_next = np.dot(self.A, x) + self.B * delta  # np.dot: @'s BLAS call without the gufunc set-up
         if kappa:
             x_next += self.E * kappa
         if self.d is not None:

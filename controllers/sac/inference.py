@@ -38,8 +38,8 @@ class SacActor:
         # SB3 feeds float32 observations: round the same way before the float64 pass
         h = np.asarray(obs, dtype=np.float32).astype(np.float64)
         w, b = self._w, self._b
-        h = np.maximum(w[0] @ h + b[0], 0.0)
-        h = np.maximum(w[1] @ h + b[1], 0.0)
-        u = float(np.tanh(w[2] @ h + b[2])[0])  # the rest in python floats: the same IEEE operations
+        h = np.maximum(np.dot(w[0], h) + b[0], 0.0)  # np.dot: @'s BLAS call without the gufunc set-up
+        h = np.maximum(np.dot(w[1], h) + b[1], 0.0)
+        u = float(np.tanh(np.dot(w[2], h) + b[2])[0])  # the rest in python floats: the same IEEE operations
         delta = self.low + (u + 1.0) * (self.high - self.low) / 2.0
         return min(max(delta, self.low), self.high)

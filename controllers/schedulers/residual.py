@@ -84,8 +84,8 @@ class KalmanResidual:
         self._k += 1
         x_pred = self.model.step(self._x, delta_prev, kappa_prev)
         nu = x_meas - x_pred
-        self.nis = float(nu @ s_inv @ nu)
-        self._x = x_pred + gain @ nu
+        self.nis = float(np.dot(np.dot(nu, s_inv), nu))  # np.dot: @'s BLAS calls without the gufunc set-up
+        self._x = x_pred + np.dot(gain, nu)
         self._window.append(self.nis if np.isfinite(self.nis) else 0.0)
         return sum(self._window) / self.level if len(self._window) == self._window.maxlen else 0.0
 
