@@ -1,4 +1,4 @@
-"""The command line runs numpy's BLAS on one thread a process unless the user set OPENBLAS_NUM_THREADS."""
+"""BLAS in cosim: one thread a process unless the user set OPENBLAS_NUM_THREADS; np.dot makes the same product as @."""
 
 from __future__ import annotations
 
@@ -31,3 +31,18 @@ def test_the_command_line_sets_one_blas_thread_unless_the_user_chose(user, threa
     if out.stdout.split()[-1] == "no-openblas-api":
         pytest.skip("this numpy's BLAS is not the bundled OpenBLAS")
     assert out.stdout.split()[-1] == threads
+
+
+@pytest.mark.parametrize(("left", "right"), [
+    ((4, 4), (4,)), ((4,), (4, 4)), ((4,), (4,)),  # the plant's and the Kalman filter's model steps, the NIS
+    ((15, 21), (21,)), ((30, 21), (21,)),  # the MPC's fast path: gain and constraint rows
+    ((256, 4), (4,)), ((256, 256), (256,)), ((1, 256), (256,)),  # the SAC actor's layers
+])
+def test_np_dot_is_the_same_blas_product_as_matmul_on_the_steps_shapes(left, right):
+    """The step writes its products `np.dot(a, b)` (docs/architecture.md, Determinism): the bits of `a @ b`."""
+    import numpy as np
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        a, b = rng.standard_normal(left), rng.standard_normal(right)
+        assert np.dot(a, b).tobytes() == (a @ b).tobytes()
