@@ -104,6 +104,11 @@ class RouteGeometry:
                             ("_kappa_list", self.kappa_grid_per_m.tolist()),
                             ("_heading_list", self.heading_grid_rad.tolist())):
             object.__setattr__(self, name, value)
+        # per segment, for the projections: direction, squared length, and that length where a division needs it
+        d = self.points_m[1:] - self.points_m[:-1]
+        len2 = np.einsum("ij,ij->i", d, d)
+        for name, value in (("_seg_d", d), ("_seg_len2", len2), ("_seg_len2_safe", np.where(len2 > 0, len2, 1.0))):
+            object.__setattr__(self, name, value)
 
     @property
     def length_m(self) -> float:
@@ -229,18 +234,18 @@ class RouteGeometry:
         return s, math.copysign(math.sqrt(dist2), cross)
 
     def _project_many(self, idx: np.ndarray, x_m: float, y_m: float) -> tuple[float, float]:
-        p0, p1 = self.points_m[idx], self.points_m[idx + 1]
-        d = p1 - p0
-        seg_len2 = np.einsum("ij,ij->i", d, d)
+        """:meth:`project_on` in numpy, the segments' own terms precomputed (elementwise: the same floats)."""
+        p0, d = self.points_m[idx], self._seg_d[idx]
         q = np.array([x_m, y_m])
         rel = q - p0
-        t = np.clip(np.einsum("ij,ij->i", rel, d) / np.where(seg_len2 > 0, seg_len2, 1.0), 0.0, 1.0)
+        t = np.clip(np.einsum("ij,ij->i", rel, d) / self._seg_len2_safe[idx], 0.0, 1.0)
         off = q - (p0 + t[:, None] * d)
         dist2 = np.einsum("ij,ij->i", off, off)
         j = int(np.argmin(dist2))
-        s = float(self.s_m[idx[j]] + t[j] * np.sqrt(seg_len2[j]))
-        cross = d[j, 0] * rel[j, 1] - d[j, 1] * rel[j, 0]
-        return s, float(np.copysign(np.sqrt(dist2[j]), cross))
+        k = int(idx[j])
+        (dx, dy), (rx, ry) = d[j].tolist(), rel[j].tolist()
+        s = self._s_list[k] + float(t[j]) * math.sqrt(float(self._seg_len2[k]))
+        return s, math.copysign(math.sqrt(float(dist2[j])), dx * ry - dy * rx)
 
 
 def _fit_heading(points: np.ndarray, s: np.ndarray, grid: np.ndarray, half_window_m: float):

@@ -63,6 +63,27 @@ def test_offset_point_projects_back(net):
         assert route.project(x, y, s_hint_m=s) == pytest.approx((s_back, e_y))
 
 
+def test_projection_on_many_segments_gives_the_bits_of_the_plain_numpy_formula(net):
+    """`_project_many` precomputes each segment's terms; elementwise, so the floats are those of computing them
+    per call (the formula below, as it was written before)."""
+    _, route = net
+    rng = np.random.default_rng(3)
+    n = len(route.points_m) - 1
+    for _ in range(300):
+        idx = np.sort(rng.choice(n, size=min(n, int(rng.integers(9, 40))), replace=False))
+        x, y = (route.points_m[int(rng.integers(0, n + 1))] + rng.normal(0.0, 4.0, 2)).tolist()
+        p0, d = route.points_m[idx], route.points_m[idx + 1] - route.points_m[idx]
+        seg_len2 = np.einsum("ij,ij->i", d, d)
+        q = np.array([x, y])
+        rel = q - p0
+        t = np.clip(np.einsum("ij,ij->i", rel, d) / np.where(seg_len2 > 0, seg_len2, 1.0), 0.0, 1.0)
+        dist2 = np.einsum("ij,ij->i", q - (p0 + t[:, None] * d), q - (p0 + t[:, None] * d))
+        j = int(np.argmin(dist2))
+        want = (float(route.s_m[idx[j]] + t[j] * np.sqrt(seg_len2[j])),
+                float(np.copysign(np.sqrt(dist2[j]), d[j, 0] * rel[j, 1] - d[j, 1] * rel[j, 0])))
+        assert np.array(route._project_many(idx, x, y)).tobytes() == np.array(want).tobytes()
+
+
 def test_lane_lookup_and_lane_positions(net):
     _, route = net
     for span in route.lanes:
