@@ -69,6 +69,8 @@ def main() -> None:
             for tree, precision in cpu:
                 said = run_in(trees[tree], "benchmarks/step_options.py", "--child", precision)
                 found = re.search(r"CPU\s+([\d.]+) us/step.*wall\s+(\d+) steps/s", said)
+                if found is None:
+                    raise SystemExit(f"step_cpu.py ({tree}, {precision}) printed no rates:\n{said}")
                 cpu[tree, precision].append(float(found.group(1)))
                 wall[tree, precision].append(float(found.group(2)))
             print(f"round {r + 1} of {args.rounds} done", flush=True)
