@@ -17,6 +17,7 @@ trees by running it with each on PYTHONPATH, interleaved.
 from __future__ import annotations
 
 import argparse
+import re
 import resource
 import statistics
 import tempfile
@@ -63,6 +64,14 @@ def episode(steps: int, mode: str, cpu: int | None, keys: Path) -> tuple[float, 
     own = time.process_time() - c0
     assert res.error is None, res.error
     return own + _children_cpu() - k0, res.loop_s
+
+
+def parse_rates(text: str) -> tuple[float, float]:
+    """(CPU µs per step, wall steps/s) of the first mode this script printed in ``text``."""
+    found = re.search(r"CPU\s+([\d.]+) us/step.*wall\s+(\d+) steps/s", text)
+    if found is None:
+        raise SystemExit(f"step_cpu.py printed no rates:\n{text}")
+    return float(found.group(1)), float(found.group(2))
 
 
 def main() -> None:

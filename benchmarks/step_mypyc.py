@@ -29,7 +29,6 @@ import ast
 import hashlib
 import json
 import os
-import re
 import shutil
 import statistics
 import subprocess
@@ -37,6 +36,8 @@ import sys
 import tempfile
 from importlib.util import find_spec
 from pathlib import Path
+
+from step_cpu import parse_rates
 
 ROOT = Path(__file__).resolve().parents[1]
 MODULES = (
@@ -171,7 +172,7 @@ def print_cpu_pairs(trees: dict[str, Path], pairs: int) -> None:
     for _ in range(pairs):
         for name, t in trees.items():
             said = run_in(t, "benchmarks/step_cpu.py", "--repeats", "1", "--modes", "embedded")
-            cpu[name].append(float(re.search(r"CPU\s+([\d.]+) us/step", said).group(1)))
+            cpu[name].append(parse_rates(said)[0])
     for name, values in cpu.items():
         print(f"{name:>12}: CPU per step, median of {pairs}: {statistics.median(values):.1f} us "
               f"({', '.join(f'{v:.0f}' for v in values)})")

@@ -16,13 +16,13 @@ Needs `pip install mypy==2.4.1` and a C compiler. Run: `python benchmarks/step_o
 from __future__ import annotations
 
 import argparse
-import re
 import statistics
 import sys
 import tempfile
 from importlib.util import find_spec
 from pathlib import Path
 
+from step_cpu import parse_rates
 from step_mypyc import MODULES, ROOT, build_compiled_tree, run_in
 
 KEEP_INTERPRETED = "controllers/sac/inference.py"
@@ -67,12 +67,9 @@ def main() -> None:
         wall: dict[tuple[str, str], list[float]] = {key: [] for key in cpu}
         for r in range(args.rounds):
             for tree, precision in cpu:
-                said = run_in(trees[tree], "benchmarks/step_options.py", "--child", precision)
-                found = re.search(r"CPU\s+([\d.]+) us/step.*wall\s+(\d+) steps/s", said)
-                if found is None:
-                    raise SystemExit(f"step_cpu.py ({tree}, {precision}) printed no rates:\n{said}")
-                cpu[tree, precision].append(float(found.group(1)))
-                wall[tree, precision].append(float(found.group(2)))
+                cpu_us, rate = parse_rates(run_in(trees[tree], "benchmarks/step_options.py", "--child", precision))
+                cpu[tree, precision].append(cpu_us)
+                wall[tree, precision].append(rate)
             print(f"round {r + 1} of {args.rounds} done", flush=True)
     print(f"wet_curve, hybrid, V2X on, embedded, one core; {args.rounds} interleaved rounds")
     print(f"{'tree':>12} {'SAC pass':>9} {'CPU us/step median (min)':>26} {'wall steps/s median (best)':>28}")
