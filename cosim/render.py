@@ -307,7 +307,7 @@ class _EnvRenderer(Renderer):
             xy, heading = (last.x_m, last.y_m), float(route.heading_at(last.s_m)) + float(x[1])
             around = last.traffic + last.behind
             traffic = np.array([(v.x_m, v.y_m, route.heading_at(v.s_m)) for v in around]).reshape(-1, 3)
-            mu = road.bridge.surface_friction(np.array([0.5 * (sp.s0_m + sp.s1_m) for sp in route.lanes]))
+            mu = road.bridge.span_frictions()
         else:
             xy, heading, traffic, mu = (sample.s_m, float(x[0])), float(x[1]), np.zeros((0, 3)), [sample.mu_true]
         friction = env._friction

@@ -8,7 +8,7 @@ route polyline and its lane spans, so `cosim render RUN_DIR` needs nothing else.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import NamedTuple
 
@@ -34,19 +34,13 @@ class RenderLog:
     def __init__(self) -> None:
         self.traffic: list[tuple] = []  # the bridge's immutable VehicleSample tuples, one entry per step
         self.mu: list[Sequence[float]] = []  # lane-span friction every MU_EVERY steps
-        self._span_lanes: list[str] | None = None  # the lane under each span's midpoint
-        self._frictions: Mapping[str, float] = {}  # the bridge's live view of the lanes' friction
 
     def record(self, k: int, sample, bridge) -> None:
         if k >= MAX_STEPS:  # bounded memory: a run of any length keeps at most this much
             return
         self.traffic.append(sample.traffic + sample.behind if sample.behind else sample.traffic)
         if k % MU_EVERY == 0:
-            if self._span_lanes is None:  # bridge.surface_friction at the midpoints, its look-up done once
-                self._span_lanes = bridge.lanes_under([0.5 * (sp.s0_m + sp.s1_m) for sp in bridge.route.lanes])
-                self._frictions = bridge.lane_frictions()
-            frictions = self._frictions
-            self.mu.append([frictions[lane] for lane in self._span_lanes])
+            self.mu.append(bridge.span_frictions())
 
     def add(self, k: int, traffic: list[tuple[float, float, float]], span_mu: list[float] | None) -> None:
         """Record a step another process recorded (split mode: from the road frame)."""

@@ -90,6 +90,7 @@ class SumoBridge:
         self._inputs: SumoInputs | None = None
         self._route: RouteGeometry | None = None
         self._weather: LaneWeather | None = None
+        self._span_lanes: list[str] | None = None  # the lane under each route span's midpoint (span_frictions)
         self._t0_s = 0.0
         self._last: EgoSample | None = None
         self._move_pending = False
@@ -253,6 +254,14 @@ class SumoBridge:
         assert self._weather is not None
         mus = np.array([self._weather.current(lane) for lane in self.lanes_under(s_m)])
         return float(mus[0]) if np.ndim(s_m) == 0 else mus.reshape(np.shape(s_m))
+
+    def span_frictions(self) -> list[float]:
+        """``surface_friction`` at the midpoint of each lane span of the route (what a video colours), the
+        look-up of those lanes done once."""
+        assert self._weather is not None
+        if self._span_lanes is None:
+            self._span_lanes = self.lanes_under([0.5 * (sp.s0_m + sp.s1_m) for sp in self.route.lanes])
+        return [self._weather.current(lane) for lane in self._span_lanes]
 
     def lanes_under(self, s_m: float | np.ndarray) -> list[str]:
         """The route lane whose span holds each arc length of ``s_m`` (flattened): the later lane where

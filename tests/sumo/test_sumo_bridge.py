@@ -82,6 +82,7 @@ def test_render_log_snapshots_are_the_surface_friction_at_each_span_midpoint():
             log.record(k, bridge.step(), bridge)
             if k % MU_EVERY == 0:
                 want.append(bridge.surface_friction(mids).tolist())
+                assert bridge.span_frictions() == want[-1]
     assert log.mu == want and len(want) == 12 and want[0] != want[-1]
 
 
